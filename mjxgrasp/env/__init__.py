@@ -1,0 +1,1 @@
+"""The grasp-refinement environment: cases, samplers and (later) the stage machine."""
