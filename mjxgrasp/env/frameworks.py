@@ -138,7 +138,7 @@ def reward_terms(
     last step of an episode that ended with sustained holding, else 0 (used by `binary` only).
     """
     check_reward_framework(reward_framework)
-    eps_f = eps_force / config.eps_force_scale
+    eps_f = jnp.asarray(eps_force) / config.eps_force_scale
     eps_tau = eps_torque / config.eps_torque_scale
     eps = combine(eps_f, eps_tau, config.eps_torque_weight)
     delta_n = jnp.clip(delta, 0.0, config.delta_clip) / config.delta_clip
