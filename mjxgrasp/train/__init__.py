@@ -1,0 +1,12 @@
+"""Training: the generic pure-JAX SAC loop (``make_train``)."""
+
+from mjxgrasp.train.loop import (
+    TrainConfig,
+    Trainer,
+    TrainState,
+    episode_table,
+    evaluate_policy,
+    make_train,
+)
+
+__all__ = ["TrainConfig", "TrainState", "Trainer", "episode_table", "evaluate_policy", "make_train"]
