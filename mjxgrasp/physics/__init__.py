@@ -1,0 +1,66 @@
+"""Physics back-ends behind one interface: make_physics(config, batch_size, physics)."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+
+from mjxgrasp.physics.base import Physics, type_schedule
+from mjxgrasp.physics.types import (
+    CTRL_DIM,
+    ContactReadout,
+    PhysState,
+    full_ctrl,
+    mat_to_rpy,
+    pose_compose,
+    rpy_to_mat,
+    tangent_basis,
+)
+from mjxgrasp.scene.mjcf import SceneConfig
+
+BACKENDS = ("mjx", "c", "auto")
+
+
+def resolve_backend(physics: str) -> str:
+    """'auto' -> 'mjx' where a GPU or TPU is visible to JAX, else 'c'."""
+    if physics not in BACKENDS:
+        raise ValueError(f"physics must be one of {BACKENDS}, got {physics!r}")
+    if physics == "auto":
+        return "mjx" if jax.default_backend() in ("gpu", "cuda", "rocm", "tpu") else "c"
+    return physics
+
+
+def make_physics(
+    config: SceneConfig | None,
+    batch_size: int,
+    physics: str = "auto",
+    types: np.ndarray | None = None,
+) -> Physics:
+    """Build the back-end. `types` (B,) fixes each env slot's object type (default thirds)."""
+    cfg = config or SceneConfig()
+    name = resolve_backend(physics)
+    if name == "mjx":
+        from mjxgrasp.physics.mjx_backend import MjxPhysics
+
+        return MjxPhysics(cfg, batch_size, types)
+    from mjxgrasp.physics.c_backend import CPhysics
+
+    return CPhysics(cfg, batch_size, types)
+
+
+__all__ = [
+    "BACKENDS",
+    "CTRL_DIM",
+    "ContactReadout",
+    "PhysState",
+    "Physics",
+    "SceneConfig",
+    "full_ctrl",
+    "make_physics",
+    "mat_to_rpy",
+    "pose_compose",
+    "resolve_backend",
+    "rpy_to_mat",
+    "tangent_basis",
+    "type_schedule",
+]

@@ -1,0 +1,133 @@
+"""Object parameters: a pytree of per-env arrays, training ranges and derived rigid-body figures.
+
+Sizes are full extents (SPEC 2, paper_test_cases.csv dimension_1..3):
+- box (type 0):      size = (x, y, z) full edge lengths, z is the height;
+- cylinder (type 1): size = (radius, height, 0), axis along world z when upright;
+- sphere (type 2):   size = (radius, 0, 0).
+Unused size entries are ignored (kept for a fixed shape).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+BOX, CYLINDER, SPHERE = 0, 1, 2
+TYPE_NAMES = ("box", "cylinder", "sphere")
+
+# SPEC 2, thesis table 4.3 (uniform ranges)
+MASS_RANGE = (0.1, 0.4)
+BOX_XY_RANGE = (0.04, 0.10)
+HEIGHT_RANGE = (0.13, 0.23)
+CYL_RADIUS_RANGE = (0.03, 0.05)
+SPHERE_RADIUS_RANGE = (0.065, 0.08)
+DEFAULT_INERTIA_SCALE = 10.0  # the public simulator's inertia_scaling_factor
+
+OBJECT_Y = 0.2  # spawn centre (0, 0.2, h/2 + 0.01) in the world
+SPAWN_CLEARANCE = 0.01
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class ObjectParams:
+    """Per-env object figures, each with a leading batch axis (or none for one env).
+
+    type: int32 (0 box, 1 cylinder, 2 sphere); size: (3,) full extents (see module doc);
+    mass: kg; inertia_scale: factor on the solid-body inertia (public simulator: 10).
+    """
+
+    type: jax.Array
+    size: jax.Array
+    mass: jax.Array
+    inertia_scale: jax.Array
+
+
+def make_object_params(
+    type: jax.Array | np.ndarray | int,
+    size: jax.Array | np.ndarray,
+    mass: jax.Array | np.ndarray | float,
+    inertia_scale: jax.Array | np.ndarray | float = DEFAULT_INERTIA_SCALE,
+) -> ObjectParams:
+    """Build ObjectParams from array-likes, broadcasting mass/inertia_scale to the batch."""
+    size = jnp.asarray(size, jnp.float32)
+    if size.shape[-1:] != (3,):
+        raise ValueError(f"size must have a trailing axis of 3, got shape {size.shape}")
+    batch = size.shape[:-1]
+    t = jnp.broadcast_to(jnp.asarray(type, jnp.int32), batch)
+    m = jnp.broadcast_to(jnp.asarray(mass, jnp.float32), batch)
+    s = jnp.broadcast_to(jnp.asarray(inertia_scale, jnp.float32), batch)
+    return ObjectParams(type=t, size=size, mass=m, inertia_scale=s)
+
+
+def sample_object_params(
+    key: jax.Array,
+    types: jax.Array | np.ndarray,
+    inertia_scale: float = DEFAULT_INERTIA_SCALE,
+) -> ObjectParams:
+    """Draw sizes and masses uniformly from the training ranges for the given per-env types.
+
+    Works under jit; `types` is the env-slot type schedule (see Physics.types).
+    """
+    types = jnp.asarray(types, jnp.int32)
+    key_mass, key_xy, key_h, key_rc, key_rs = jax.random.split(key, 5)
+    shape = types.shape
+    mass = jax.random.uniform(key_mass, shape, minval=MASS_RANGE[0], maxval=MASS_RANGE[1])
+    xy = jax.random.uniform(key_xy, shape + (2,), minval=BOX_XY_RANGE[0], maxval=BOX_XY_RANGE[1])
+    h = jax.random.uniform(key_h, shape, minval=HEIGHT_RANGE[0], maxval=HEIGHT_RANGE[1])
+    rc = jax.random.uniform(key_rc, shape, minval=CYL_RADIUS_RANGE[0], maxval=CYL_RADIUS_RANGE[1])
+    rs = jax.random.uniform(
+        key_rs, shape, minval=SPHERE_RADIUS_RANGE[0], maxval=SPHERE_RADIUS_RANGE[1]
+    )
+    zero = jnp.zeros(shape)
+    box = jnp.stack([xy[..., 0], xy[..., 1], h], -1)
+    cyl = jnp.stack([rc, h, zero], -1)
+    sph = jnp.stack([rs, zero, zero], -1)
+    size = jnp.where(
+        (types == BOX)[..., None], box, jnp.where((types == CYLINDER)[..., None], cyl, sph)
+    )
+    return make_object_params(types, size, mass, inertia_scale)
+
+
+def object_height(obj: ObjectParams) -> jax.Array:
+    """Full height of the upright object (box z, cylinder height, sphere diameter)."""
+    s = obj.size
+    return jnp.where(
+        obj.type == BOX, s[..., 2], jnp.where(obj.type == CYLINDER, s[..., 1], 2.0 * s[..., 0])
+    )
+
+
+def geom_size(obj: ObjectParams) -> jax.Array:
+    """MuJoCo geom_size (half extents / radius, half-height / radius) of the object geom."""
+    s = obj.size
+    box = 0.5 * s
+    cyl = jnp.stack([s[..., 0], 0.5 * s[..., 1], jnp.zeros_like(s[..., 0])], -1)
+    sph = jnp.stack([s[..., 0], jnp.zeros_like(s[..., 0]), jnp.zeros_like(s[..., 0])], -1)
+    return jnp.where(
+        (obj.type == BOX)[..., None], box, jnp.where((obj.type == CYLINDER)[..., None], cyl, sph)
+    )
+
+
+def geom_rbound(obj: ObjectParams) -> jax.Array:
+    """Bounding-sphere radius of the object geom about its centre (MuJoCo geom_rbound)."""
+    g = geom_size(obj)
+    box = jnp.linalg.norm(g, axis=-1)
+    cyl = jnp.sqrt(g[..., 0] ** 2 + g[..., 1] ** 2)
+    return jnp.where(obj.type == BOX, box, jnp.where(obj.type == CYLINDER, cyl, g[..., 0]))
+
+
+def inertia(obj: ObjectParams) -> jax.Array:
+    """Principal inertia (3,) about the centre of mass: solid body formula times inertia_scale."""
+    s, m = obj.size, obj.mass
+    x, y, z = s[..., 0], s[..., 1], s[..., 2]
+    box = jnp.stack([y**2 + z**2, x**2 + z**2, x**2 + y**2], -1) * (m / 12.0)[..., None]
+    r, h = s[..., 0], s[..., 1]
+    ixy = m * (3 * r**2 + h**2) / 12.0
+    cyl = jnp.stack([ixy, ixy, 0.5 * m * r**2], -1)
+    sph = jnp.broadcast_to((0.4 * m * r**2)[..., None], s.shape)
+    i = jnp.where(
+        (obj.type == BOX)[..., None], box, jnp.where((obj.type == CYLINDER)[..., None], cyl, sph)
+    )
+    return i * obj.inertia_scale[..., None]
