@@ -2,25 +2,25 @@
 
 from __future__ import annotations
 
-import mujoco
-import numpy as np
 import jax
 import jax.numpy as jnp
+import mujoco
+import numpy as np
 
+from mjxgrasp.physics.types import _QPOS, CTRL_DIM, ContactReadout, PhysState
 from mjxgrasp.scene.mjcf import SceneConfig, build_mjcf, sphere_rest_height
 from mjxgrasp.scene.objects import (
     BOX,
     CYLINDER,
-    SPHERE,
     OBJECT_Y,
     SPAWN_CLEARANCE,
+    SPHERE,
     ObjectParams,
     geom_rbound,
     geom_size,
     inertia,
     object_height,
 )
-from mjxgrasp.physics.types import CTRL_DIM, ContactReadout, PhysState, _QPOS
 
 
 def type_schedule(batch_size: int) -> np.ndarray:

@@ -145,7 +145,15 @@ class MjxPhysics(Physics):
                 d = jax.lax.fori_loop(0, n_substeps, lambda _, x: mjx.step(m, x), d)
         active, force, pos, normal, ground, mount = self._raw(t, d)
         ro = aggregate_readout(
-            self.layout[t]["link"], active, force, pos, normal, d.qpos, d.qvel, ground, mount,
+            self.layout[t]["link"],
+            active,
+            force,
+            pos,
+            normal,
+            d.qpos,
+            d.qvel,
+            ground,
+            mount,
             d.time,
         )
         new_core = {

@@ -186,7 +186,9 @@ def build_mjcf(obj_type: int, config: SceneConfig | None = None, sensors: bool =
     for idx in (1, 2, 3):
         f = _finger(idx, cfg)
         if idx == 3:
-            fingers.append(f.replace("{ppos}", "-0.03 0 0.0816").replace("{peuler}", "0 0.28 3.14159265"))
+            fingers.append(
+                f.replace("{ppos}", "-0.03 0 0.0816").replace("{peuler}", "0 0.28 3.14159265")
+            )
         else:
             fingers.append(f.replace("{ppos}", "0.01 0 0.0186").replace("{peuler}", "0 0.28 0"))
     sw_pos = {1: "0.0504 -0.026 0.063", 2: "0.0504 0.026 0.063"}
@@ -245,12 +247,14 @@ def build_mjcf(obj_type: int, config: SceneConfig | None = None, sensors: bool =
         act("wrist_yaw", "wrist_yaw", cfg.wrist_kp_rot, cfg.wrist_kv_rot, cfg.wrist_force_rot),
     ]
     for i in (1, 2, 3):
-        acts.append(act(f"proximal_{i}", f"proximal_{i}", cfg.finger_kp, cfg.finger_kv,
-                        cfg.finger_effort))
+        acts.append(
+            act(f"proximal_{i}", f"proximal_{i}", cfg.finger_kp, cfg.finger_kv, cfg.finger_effort)
+        )
     for i in (1, 2, 3):
         for ab in ("a", "b"):
-            acts.append(act(f"flex_{ab}_{i}", f"flex_{ab}_{i}", cfg.flexure_kp, 0.0,
-                            cfg.flexure_effort))
+            acts.append(
+                act(f"flex_{ab}_{i}", f"flex_{ab}_{i}", cfg.flexure_kp, 0.0, cfg.flexure_effort)
+            )
     for i in (1, 2):
         acts.append(act(f"preshape_{i}", f"preshape_{i}", cfg.preshape_kp, 0.0, 2.0))
 

@@ -1,0 +1,180 @@
+"""MuJoCo C back-end: mujoco.batch.Batch per object type, called through jax.pure_callback.
+
+The state travels in JAX as MuJoCo's mjSTATE_INTEGRATION rows (float64, incl. the solver
+warmstart and ctrl), bit-cast to uint32 pairs so nothing is lost without jax x64. Each call
+loads the rows, writes every env's object model fields (Batch.expand: per-simulation model
+copies of geom_size/rbound/aabb, body mass/inertia/invweight0, dof_invweight0) from the
+ObjectParams carried in the state, steps on all cores, and returns the rows plus the contact
+sensors (per link: up to 4/3 contacts, largest force first). step is therefore a pure function
+of (state, ctrl): re-running it from an old state gives the same result.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from mjxgrasp.physics.base import Physics
+from mjxgrasp.physics.types import NU, PhysState, aggregate_readout, full_ctrl
+from mjxgrasp.scene.mjcf import LINK_BODIES, num_slots_c
+
+_FIELDS = 13  # found, force(3, contact frame), pos(3), normal(3), tangent(3)
+
+
+class CPhysics(Physics):
+    """MuJoCo C back-end (all CPU cores), usable inside jit through pure_callback."""
+
+    backend = "c"
+
+    def __init__(self, config, batch_size, types=None, nthread: int | None = None):
+        super().__init__(config, batch_size, types)
+        self.nthread = nthread or os.cpu_count() or 1
+        self._lock = threading.Lock()
+        self.batches: dict[int, mjbatch.Batch] = {}
+        self.expanded: dict[int, dict[str, np.ndarray]] = {}
+        m0 = self.models[self.present[0]]
+        for t in self.present:
+            m = self.models[t]
+            bt = mjbatch.Batch(m, nsim=self.slots[t].size, nthread=self.nthread)
+            self.batches[t] = bt
+            self.expanded[t] = {
+                k: bt.expand(k)
+                for k in (
+                    "geom_size",
+                    "geom_rbound",
+                    "geom_aabb",
+                    "body_mass",
+                    "body_inertia",
+                    "body_invweight0",
+                    "dof_invweight0",
+                )
+            }
+        # row length differs between the type models; rows are padded to the longest
+        self.nstate = max(bt.nstate for bt in self.batches.values())
+        # sensor layout (same in all models for the link sensors)
+        link_adr = [int(m0.sensor_adr[m0.sensor(f"c_{b}").id]) for b in LINK_BODIES]
+        cols, link = [], []
+        for li, b in enumerate(LINK_BODIES):
+            for k in range(num_slots_c(b)):
+                cols.append(link_adr[li] + k * _FIELDS)
+                link.append(li)
+        self._slot_adr = np.asarray(cols)
+        self._slot_link = np.asarray(link)
+        self._ground_adr = {
+            t: int(self.models[t].sensor_adr[self.models[t].sensor("c_ground").id])
+            for t in self.present
+        }
+        self._mount_adr = {
+            t: int(self.models[t].sensor_adr[self.models[t].sensor("c_mount").id])
+            for t in self.present
+            if t == 2
+        }
+        self.nsens = max(self.models[t].nsensordata for t in self.present)
+
+    # ---- host side ----------------------------------------------------------------------------
+    def _write_objects(self, t: int, fields: dict[str, np.ndarray]) -> None:
+        ex, idx = self.expanded[t], self.slots[t]
+        g, b, dof = self.obj_geom[t], self.obj_body, self.obj_dof
+        gs = fields["geom_size"][idx]
+        ex["geom_size"][:, g] = gs
+        ex["geom_rbound"][:, g] = fields["geom_rbound"][idx]
+        # aabb (centre, half sizes) in the geom frame
+        half = gs.copy()
+        if t == 1:  # cylinder (radius, half-height)
+            half = np.stack([gs[:, 0], gs[:, 0], gs[:, 1]], -1)
+        elif t == 2:
+            half = np.repeat(gs[:, :1], 3, -1)
+        ex["geom_aabb"][:, g] = np.concatenate([np.zeros_like(half), half], -1)
+        ex["body_mass"][:, b] = fields["body_mass"][idx]
+        ex["body_inertia"][:, b] = fields["body_inertia"][idx]
+        ex["body_invweight0"][:, b] = fields["body_invweight0"][idx]
+        ex["dof_invweight0"][:, dof : dof + 6] = fields["dof_invweight0"][idx]
+
+    def _host(self, rows_u32, fields, ctrl_full, qpos_init, n_substeps):
+        rows = np.ascontiguousarray(rows_u32).view(np.float64).copy()
+        fields = {k: np.asarray(v, np.float64) for k, v in fields.items()}
+        ctrl_full = np.asarray(ctrl_full, np.float64)
+        b = self.batch_size
+        sens = np.zeros((b, self.nsens), np.float32)
+        qpos = np.zeros((b, self.nq), np.float32)
+        qvel = np.zeros((b, self.nv), np.float32)
+        time = np.zeros((b,), np.float32)
+        with self._lock:
+            for t in self.present:
+                idx, bt = self.slots[t], self.batches[t]
+                self._write_objects(t, fields)
+                if qpos_init is not None:
+                    bt.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
+                    bt.qpos[:] = np.asarray(qpos_init, np.float64)[idx]
+                    bt.ctrl[:] = ctrl_full[idx]
+                    bt.forward()
+                else:
+                    bt.state[:] = rows[idx, : bt.nstate]
+                    bt.ctrl[:] = ctrl_full[idx]
+                    bt.step(nstep=n_substeps)
+                rows[idx, : bt.nstate] = bt.state
+                sd = bt.sensordata
+                sens[idx, : sd.shape[1]] = sd
+                qpos[idx], qvel[idx], time[idx] = bt.qpos, bt.qvel, bt.time
+        return rows.view(np.uint32), sens, qpos, qvel, time
+
+    def _call(self, rows, obj, ctrl, qpos_init, n_substeps):
+        b = self.batch_size
+        shapes = (
+            jax.ShapeDtypeStruct((b, 2 * self.nstate), jnp.uint32),
+            jax.ShapeDtypeStruct((b, self.nsens), jnp.float32),
+            jax.ShapeDtypeStruct((b, self.nq), jnp.float32),
+            jax.ShapeDtypeStruct((b, self.nv), jnp.float32),
+            jax.ShapeDtypeStruct((b,), jnp.float32),
+        )
+        fields = self.object_fields(obj)
+        fc = full_ctrl(ctrl)
+        assert fc.shape[-1] == NU
+        if qpos_init is None:
+
+            def cb(r, f, u):
+                return self._host(r, f, u, None, n_substeps)
+
+            out = jax.pure_callback(cb, shapes, rows, fields, fc, vmap_method="sequential")
+        else:
+
+            def cb(r, f, u, q):
+                return self._host(r, f, u, q, 0)
+
+            out = jax.pure_callback(
+                cb, shapes, rows, fields, fc, qpos_init, vmap_method="sequential"
+            )
+        new_rows, sens, qpos, qvel, time = out
+        return new_rows, self._readout(sens, qpos, qvel, time)
+
+    def _readout(self, sens, qpos, qvel, time):
+        slot = sens[:, self._slot_adr[:, None] + np.arange(_FIELDS)[None]]  # (B, S, 13)
+        found = slot[..., 0] > 0
+        f_cf, pos, normal, tan = slot[..., 1:4], slot[..., 4:7], slot[..., 7:10], slot[..., 10:13]
+        t2 = jnp.cross(normal, tan)
+        force = f_cf[..., :1] * normal + f_cf[..., 1:2] * tan + f_cf[..., 2:3] * t2
+        ground = jnp.zeros(self.batch_size, bool)
+        mount = jnp.zeros(self.batch_size, bool)
+        for t in self.present:
+            idx = self.slots[t]
+            ground = ground.at[idx].set(sens[idx, self._ground_adr[t]] > 0)
+            if t in self._mount_adr:
+                mount = mount.at[idx].set(sens[idx, self._mount_adr[t]] > 0)
+        fn = jax.vmap(lambda *a: aggregate_readout(self._slot_link, *a))
+        return fn(found, force, pos, normal, qpos, qvel, ground, mount, time)
+
+    # ---- interface ----------------------------------------------------------------------------
+    def _init(self, obj, qpos, ctrl) -> PhysState:
+        rows = jnp.zeros((self.batch_size, 2 * self.nstate), jnp.uint32)
+        rows, ro = self._call(rows, obj, ctrl, qpos, 0)
+        return PhysState(core=rows, ctrl=ctrl, obj=obj, readout=ro)
+
+    def _step(self, state, ctrl, n_substeps) -> PhysState:
+        rows, ro = self._call(state.core, state.obj, ctrl, None, n_substeps)
+        return PhysState(core=rows, ctrl=ctrl, obj=state.obj, readout=ro)
