@@ -19,7 +19,12 @@ def as_float(x, name: str, shape: tuple) -> jax.Array:
     x = jnp.asarray(x)
     ok = x.ndim == len(shape) and all(s is None or s == d for s, d in zip(shape, x.shape))
     if not ok:
-        want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
+        want = (
+            "("
+            + ", ".join("n" if s is None else str(s) for s in shape)
+            + ("," if len(shape) == 1 else "")
+            + ")"
+        )
         raise ValueError(f"{name} must have shape {want}, got {tuple(x.shape)}")
     return x.astype(float_dtype())
 

@@ -31,7 +31,7 @@ import numpy as np
 REL_TOL = 1e-6
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def subsets(n: int, k: int) -> np.ndarray:
     """All k-subsets of range(n) as an (n choose k, k) int32 array (static under jit)."""
     if n < k:
@@ -74,7 +74,7 @@ def _cross3(a: jax.Array, b: jax.Array) -> jax.Array:
     )
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _wedge_tables(dim: int):
     """Index/sign tables for w_{k+1} = w_k ^ v over k-subsets of range(dim)."""
     tables = []

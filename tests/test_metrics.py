@@ -1,0 +1,382 @@
+"""Tests of mjxgrasp.metrics against an independent numpy + scipy reference and closed forms."""
+
+from __future__ import annotations
+
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull, QhullError
+
+import mjxgrasp.metrics as M
+
+# ---------------------------------------------------------------- numpy reference
+
+
+def ref_basis(n):
+    ref = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    t1 = ref - ref.dot(n) * n
+    t1 /= np.linalg.norm(t1)
+    return t1, np.cross(n, t1)
+
+
+def ref_edges(normals, mu=1.0, m=4):
+    b = np.arctan(mu)
+    out = []
+    for n in normals:
+        t1, t2 = ref_basis(n)
+        out.append(
+            [
+                np.cos(b) * n
+                + np.sin(b) * (np.cos(2 * np.pi * j / m) * t1 + np.sin(2 * np.pi * j / m) * t2)
+                for j in range(m)
+            ]
+        )
+    return np.array(out)
+
+
+def ref_eps(points):
+    """Qhull in-radius about the origin; 0 when outside or when Qhull rejects the set (flat)."""
+    try:
+        hull = ConvexHull(points)
+    except QhullError:
+        return 0.0
+    return max(0.0, -hull.equations[:, -1].max())
+
+
+def ref_metrics(pos, nrm, com, mask, mu=1.0, m=4):
+    if mask.sum() == 0:
+        return 0.0, 0.0
+    e = ref_edges(nrm[mask], mu, m)
+    tau = np.cross((pos[mask] - com)[:, None, :], e)
+    return ref_eps(e.reshape(-1, 3)), ref_eps(tau.reshape(-1, 3))
+
+
+def ref_delta(forces, nrm, mu=1.0):
+    fn = (forces * nrm).sum(1)
+    mag = np.linalg.norm(forces, axis=1)
+    marg = mu * fn - np.sqrt(np.maximum(mag**2 - fn**2, 0))
+    return 0.0 if mag.sum() == 0 else float((mag * marg).sum() / mag.sum())
+
+
+def ref_delta_task(forces, pos, nrm, com, wrenches, mu=1.0):
+    cols = []
+    for p, n in zip(pos, nrm):
+        t1, t2 = ref_basis(n)
+        r = np.stack([n, t1, t2], 1)
+        cols.append(np.vstack([r, np.cross(p - com, r.T).T]))
+    g = np.hstack(cols)
+    out = []
+    for w in wrenches:
+        lam = (np.linalg.pinv(g) @ w).reshape(-1, 3)
+        f_add = np.array(
+            [np.stack(ref_basis(n), 1) @ lam_i[1:] + n * lam_i[0] for n, lam_i in zip(nrm, lam)]
+        )
+        out.append(ref_delta(forces + f_add, nrm, mu))
+    return min(out)
+
+
+def random_grasp(rng, c=7, n_active=None):
+    """Contacts on a sphere of radius 0.05 around a com near the origin, normals inward."""
+    dirs = rng.normal(size=(c, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    com = rng.normal(size=3) * 0.01
+    pos = com + 0.05 * dirs + rng.normal(size=(c, 3)) * 0.005
+    nrm = -dirs + rng.normal(size=(c, 3)) * 0.3
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    k = rng.integers(0, c + 1) if n_active is None else n_active
+    mask = np.zeros(c, bool)
+    mask[rng.permutation(c)[:k]] = True
+    forces = nrm * rng.uniform(0, 5, size=(c, 1)) + rng.normal(size=(c, 3))
+    return pos, nrm, com, mask, forces
+
+
+def f32(*xs):
+    return [jnp.asarray(x, jnp.float32) if x.dtype != bool else jnp.asarray(x) for x in xs]
+
+
+eps_both = jax.jit(
+    jax.vmap(lambda p, n, c, m: (M.epsilon_force(n, m), M.epsilon_torque(p, n, c, m)))
+)
+
+# ---------------------------------------------------------------- cones
+
+
+def test_cone_edges_match_definition_for_oblique_normals():
+    # SPEC 8 defect: edges rotated in the wrong order are only right for n parallel or
+    # perpendicular to z. Oblique normals catch it.
+    rng = np.random.default_rng(0)
+    nrm = rng.normal(size=(6, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    for mu, m in [(1.0, 4), (0.5, 6)]:
+        got = np.asarray(M.friction_cone_edges(jnp.asarray(nrm, jnp.float32), mu, m))
+        np.testing.assert_allclose(got, ref_edges(nrm, mu, m), atol=1e-6)
+        np.testing.assert_allclose(np.linalg.norm(got, axis=-1), 1.0, atol=1e-6)
+        ang = np.arccos(np.clip((got * nrm[:, None]).sum(-1), -1, 1))
+        np.testing.assert_allclose(ang, np.arctan(mu), atol=1e-5)
+
+
+# ---------------------------------------------------------------- eps vs Qhull
+
+
+def test_eps_f_and_eps_tau_match_qhull_on_random_grasps():
+    rng = np.random.default_rng(1)
+    grasps = [random_grasp(rng) for _ in range(48)]
+    pos, nrm, com, mask = (np.stack([g[i] for g in grasps]) for i in range(4))
+    ef, et = eps_both(*f32(pos, nrm, com, mask))
+    ref = np.array([ref_metrics(*g[:4]) for g in grasps])
+    np.testing.assert_allclose(np.asarray(ef), ref[:, 0], atol=1e-5)
+    np.testing.assert_allclose(np.asarray(et), ref[:, 1], atol=1e-5)
+    # Both regimes are exercised: origin inside and outside / degenerate.
+    assert (ref[:, 0] > 0).sum() >= 10 and (ref[:, 0] == 0).sum() >= 5
+    assert (ref[:, 1] > 0).sum() >= 10 and (ref[:, 1] == 0).sum() >= 5
+
+
+def test_eps_w_and_force_closure_match_qhull():
+    rng = np.random.default_rng(2)
+    f = jax.jit(
+        lambda p, n, c, m: (
+            M.epsilon_wrench(p, n, c, m, torque_scale=20.0),
+            M.force_closure(p, n, c, m),
+        )
+    )
+    seen = set()
+    for _ in range(6):
+        pos, nrm, com, mask, _ = random_grasp(rng, c=4, n_active=int(rng.integers(3, 5)))
+        e = ref_edges(nrm[mask])
+        w = np.concatenate([e, 20.0 * np.cross((pos[mask] - com)[:, None], e)], -1).reshape(-1, 6)
+        w1 = np.concatenate([e, np.cross((pos[mask] - com)[:, None], e)], -1).reshape(-1, 6)
+        eps, fc = f(*f32(pos, nrm, com, mask))
+        assert abs(float(eps) - ref_eps(w)) < 1e-5
+        assert bool(fc) == (ref_eps(w1) > 1e-6)
+        seen.add(bool(fc))
+    assert seen == {True, False}
+
+
+def test_closed_forms():
+    n2 = jnp.array([[1.0, 0, 0], [-1.0, 0, 0]])
+    assert abs(float(M.epsilon_force(n2, jnp.ones(2, bool))) - 0.5) < 1e-6
+    a = np.deg2rad([0.0, 120.0, 240.0])
+    n3 = jnp.asarray(np.stack([np.cos(a), np.sin(a), 0 * a], 1), jnp.float32)
+    for mu in (0.3, 0.9, 1.0):
+        want = mu / np.sqrt(1 + mu**2)
+        assert abs(float(M.epsilon_force(n3, jnp.ones(3, bool), mu=mu)) - want) < 1e-6
+
+
+def test_padding_and_permutation_invariance():
+    rng = np.random.default_rng(3)
+    pos, nrm, com, mask, forces = random_grasp(rng, c=5, n_active=5)
+    w = np.array([[0, 0, 2.0, 0, 0, 0], [0.5, 0, 1.0, 0, 0.01, 0]])
+    base = [
+        M.epsilon_force(*f32(nrm, mask)),
+        M.epsilon_torque(*f32(pos, nrm, com, mask)),
+        M.delta_cur(*f32(forces, nrm, mask)),
+        M.delta_task(*f32(forces, pos, nrm, com, mask, w)),
+    ]
+    perm = rng.permutation(7)
+    pad = lambda x, fill: np.concatenate([x, fill])[perm]  # noqa: E731
+    junk = rng.normal(size=(2, 3))
+    pp, nn, ff = (
+        pad(pos, junk),
+        pad(nrm, junk / np.linalg.norm(junk, axis=1, keepdims=True)),
+        pad(forces, junk),
+    )
+    mm = pad(mask, np.zeros(2, bool))
+    got = [
+        M.epsilon_force(*f32(nn, mm)),
+        M.epsilon_torque(*f32(pp, nn, com, mm)),
+        M.delta_cur(*f32(ff, nn, mm)),
+        M.delta_task(*f32(ff, pp, nn, com, mm, w)),
+    ]
+    np.testing.assert_allclose(np.array(got), np.array(base), rtol=1e-5, atol=1e-6)
+
+
+def test_degenerate_sets_give_zero_or_qhull_value():
+    n = jnp.asarray([[0.0, 0, 1], [0, 0, -1], [1, 0, 0]], jnp.float32)
+    p = jnp.asarray([[0, 0, -0.05], [0, 0, 0.05], [-0.05, 0, 0]], jnp.float32)
+    c = jnp.zeros(3)
+    for k in range(2):  # 0 or 1 contact: nothing to grasp with
+        m = jnp.arange(3) < k
+        assert float(M.epsilon_force(n, m)) == 0.0
+        assert float(M.epsilon_torque(p, n, c, m)) == 0.0
+    # Duplicated contact: same value as without the duplicate.
+    nd, pd = jnp.concatenate([n, n[:1]]), jnp.concatenate([p, p[:1]])
+    assert (
+        abs(
+            float(M.epsilon_force(nd, jnp.ones(4, bool)))
+            - float(M.epsilon_force(n, jnp.ones(3, bool)))
+        )
+        < 1e-6
+    )
+    got = float(M.epsilon_torque(pd, nd, c, jnp.ones(4, bool)))
+    assert abs(got - float(M.epsilon_torque(p, n, c, jnp.ones(3, bool)))) < 1e-6
+
+
+def test_two_contact_wrench_set_is_handled_not_failed():
+    # SPEC 8 defect: any Qhull failure returned 0. Here the 6-D set of two antipodal contacts is
+    # evaluated exactly: not force closure (torsion about the contact line is unresisted), while
+    # the same contacts' force set is a proper 3-D hull with eps_f = 0.5.
+    n = jnp.asarray([[1.0, 0, 0], [-1.0, 0, 0]])
+    p = jnp.asarray([[-0.05, 0, 0], [0.05, 0, 0]])
+    m = jnp.ones(2, bool)
+    assert float(M.epsilon_wrench(p, n, jnp.zeros(3), m)) == 0.0
+    assert not bool(M.force_closure(p, n, jnp.zeros(3), m))
+    assert abs(float(M.epsilon_force(n, m)) - 0.5) < 1e-6
+    n3 = jnp.concatenate([n, jnp.asarray([[0.0, -1.0, 0]])])
+    p3 = jnp.concatenate([p, jnp.asarray([[0.0, 0.05, 0.02]])])
+    assert bool(M.force_closure(p3, n3, jnp.zeros(3), jnp.ones(3, bool)))
+
+
+# ---------------------------------------------------------------- grasp matrix and delta
+
+
+def test_grasp_matrix_reproduces_the_wrench():
+    rng = np.random.default_rng(4)
+    pos, nrm, com, mask, _ = random_grasp(rng, c=5, n_active=4)
+    g = np.asarray(M.grasp_matrix(*f32(pos, nrm, com, mask)), np.float64)
+    assert g.shape == (6, 15)
+    lam = rng.normal(size=(5, 3))
+    f = np.array([np.stack([n, *ref_basis(n)], 1) @ l for n, l in zip(nrm, lam)]) * mask[:, None]
+    want = np.concatenate([f.sum(0), np.cross(pos - com, f).sum(0)])
+    np.testing.assert_allclose(g @ lam.reshape(-1), want, atol=1e-5)
+
+
+def test_delta_cur_matches_eq_4_21_with_a_pulling_contact():
+    # SPEC 8 defect: the total force in the denominator included contacts skipped for negative
+    # normal force. Here contact 2 pulls; eq 4.21 over the same contacts on both sides.
+    nrm = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0]])
+    forces = np.array([[2.0, 0.5, 0], [-3.0, 0, 1.0], [0.3, -1.0, 0]])
+    got = float(M.delta_cur(*f32(forces, nrm, np.ones(3, bool))))
+    assert abs(got - ref_delta(forces, nrm)) < 1e-5
+    skipped = forces[:2]
+    defect = sum(
+        np.linalg.norm(f) * (n @ f - np.linalg.norm(f - (n @ f) * n)) for f, n in zip(skipped, nrm)
+    )
+    defect /= np.linalg.norm(forces, axis=1).sum()
+    assert abs(got - defect) > 0.1
+
+
+def test_delta_zero_not_nan_without_force_or_contact():
+    nrm = jnp.asarray([[1.0, 0, 0], [-1.0, 0, 0]])
+    pos = jnp.asarray([[-0.05, 0, 0], [0.05, 0, 0]])
+    z = jnp.zeros((2, 3))
+    w = jnp.asarray([[0, 0, 1.0, 0, 0, 0]])
+    assert float(M.delta_cur(z, nrm, jnp.ones(2, bool))) == 0.0
+    assert float(M.delta_cur(nrm, nrm, jnp.zeros(2, bool))) == 0.0
+    assert float(M.delta_task(z, pos, nrm, jnp.zeros(3), jnp.zeros(2, bool), w)) == 0.0
+
+
+def test_delta_task_matches_reference_per_task_wrench():
+    # SPEC 8 defects: pinv result indexed by task index, task forces accumulated over task
+    # wrenches, a translation added to rotated forces. Each would break one of these checks.
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        pos, nrm, com, mask, forces = random_grasp(rng, c=4, n_active=4)
+        w = np.array([[0, 0, 2.9, 0, 0, 0], [1.0, -0.5, 2.0, 0.02, 0, -0.01], [0, 0, 0.5, 0, 0, 0]])
+        got = float(M.delta_task(*f32(forces, pos, nrm, com, mask, w)))
+        assert abs(got - ref_delta_task(forces, pos, nrm, com, w)) < 1e-4
+        singles = [
+            float(M.delta_task(*f32(forces, pos, nrm, com, mask, w[i : i + 1]))) for i in range(3)
+        ]
+        assert abs(got - min(singles)) < 1e-5
+        shift = np.array([0.3, -0.2, 0.5])
+        moved = float(M.delta_task(*f32(forces, pos + shift, nrm, com + shift, mask, w)))
+        assert abs(moved - got) < 1e-4
+        f_task = np.asarray(M.task_forces(*f32(forces, pos, nrm, com, mask, w)))
+        g = np.asarray(M.grasp_matrix(*f32(pos, nrm, com, mask)))
+        for q in range(
+            3
+        ):  # f_add supplies the task wrench: sum f_add = force, sum r x f_add = torque
+            f_add = f_task[q] - forces
+            np.testing.assert_allclose(f_add.sum(0), w[q, :3], atol=1e-4)
+            np.testing.assert_allclose(np.cross(pos - com, f_add).sum(0), w[q, 3:], atol=1e-4)
+        assert g.shape == (6, 12)
+
+
+# ---------------------------------------------------------------- jit, vmap, grad, x64
+
+
+def test_gradients_finite_on_random_and_degenerate_inputs():
+    rng = np.random.default_rng(6)
+    pos, nrm, com, mask, forces = random_grasp(rng, c=4, n_active=4)
+    w = jnp.asarray([[0, 0, 2.9, 0, 0, 0]])
+    cases = [(pos, nrm, mask, forces)]
+    cases.append((pos, nrm, np.zeros(4, bool), forces))  # no contact
+    cases.append((pos, nrm, np.arange(4) < 1, forces))  # one contact
+    cases.append(
+        (np.concatenate([pos[:2], pos[:2]]), np.concatenate([nrm[:2], nrm[:2]]), mask, forces)
+    )
+    cases.append((pos, nrm, mask, np.zeros((4, 3))))  # zero forces
+    fns = {
+        "eps_f": lambda p, n, f, m: M.epsilon_force(n, m),
+        "eps_tau": lambda p, n, f, m: M.epsilon_torque(p, n, jnp.asarray(com, jnp.float32), m),
+        "delta_cur": lambda p, n, f, m: M.delta_cur(f, n, m),
+        "delta_task": lambda p, n, f, m: M.delta_task(f, p, n, jnp.asarray(com, jnp.float32), m, w),
+    }
+    for p, n, m, f in cases:
+        p, n, f, m = f32(p, n, f, m)
+        for name, fn in fns.items():
+            grads = jax.jit(jax.grad(fn, argnums=(0, 1, 2)))(p, n, f, m)
+            for g in grads:
+                assert np.all(np.isfinite(np.asarray(g))), name
+
+
+def test_gradient_of_eps_f_matches_finite_difference():
+    n = np.array([[1.0, 0.1, 0.05], [-1.0, 0.2, 0.0], [0.1, -1.0, 0.3]])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    m = jnp.ones(3, bool)
+    f = lambda x: M.epsilon_force(x, m)  # noqa: E731
+    with jax.enable_x64(True):
+        x = jnp.asarray(n, jnp.float64)
+        g = np.asarray(jax.grad(f)(x))
+        d = np.zeros_like(n)
+        d[0, 1] = 1e-6
+        fd = (float(f(x + d)) - float(f(x - d))) / 2e-6
+        assert abs(g[0, 1] - fd) < 1e-5
+
+
+def test_float64_under_x64_matches_qhull_tightly():
+    rng = np.random.default_rng(7)
+    pos, nrm, com, mask, _ = random_grasp(rng, c=5, n_active=5)
+    with jax.enable_x64(True):
+        ef = M.epsilon_force(jnp.asarray(nrm), jnp.asarray(mask))
+        et = M.epsilon_torque(
+            jnp.asarray(pos), jnp.asarray(nrm), jnp.asarray(com), jnp.asarray(mask)
+        )
+        assert ef.dtype == jnp.float64 and et.dtype == jnp.float64
+        rf, rt = ref_metrics(pos, nrm, com, mask)
+        assert abs(float(ef) - rf) < 1e-9 and abs(float(et) - rt) < 1e-9
+    assert M.epsilon_force(jnp.asarray(nrm), jnp.asarray(mask)).dtype == jnp.float32
+
+
+# ---------------------------------------------------------------- bad input
+
+
+def test_bad_input_raises_with_argument_names():
+    n = jnp.ones((3, 3))
+    m = jnp.ones(3, bool)
+    with pytest.raises(ValueError, match="normals must have shape"):
+        M.epsilon_force(jnp.ones((3, 2)), m)
+    with pytest.raises(ValueError, match=r"mask must have shape \(3,\)"):
+        M.epsilon_force(n, jnp.ones(4, bool))
+    with pytest.raises(ValueError, match=r"com must have shape \(3,\)"):
+        M.epsilon_torque(n, n, jnp.ones(2), m)
+    with pytest.raises(ValueError, match=r"task_wrenches must have shape \(n, 6\)"):
+        M.delta_task(n, n, n, jnp.zeros(3), m, jnp.ones((2, 3)))
+    with pytest.raises(ValueError, match="mu must be > 0"):
+        M.epsilon_force(n, m, mu=0.0)
+    with pytest.raises(ValueError, match="mu must be > 0"):
+        M.delta_cur(n, n, m, mu=-1.0)
+    with pytest.raises(ValueError, match="num_edges must be >= 3"):
+        M.friction_cone_edges(n, num_edges=2)
+    with pytest.raises(ValueError, match="positions must have shape"):
+        jax.jit(lambda p: M.grasp_matrix(p, n, jnp.zeros(3), m))(jnp.ones((4, 3)))
+
+
+def test_subset_enumeration_covers_all_triples():
+    from mjxgrasp.metrics import hull
+
+    assert len(hull.subsets(28, 3)) == 3276
+    assert {tuple(r) for r in hull.subsets(6, 3)} == set(itertools.combinations(range(6), 3))
