@@ -1,0 +1,146 @@
+"""Physics tests on the MuJoCo C back-end (mujoco.batch through jax.pure_callback)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjxgrasp.physics import make_physics, resolve_backend
+from mjxgrasp.physics.scripted import object_ground_truth, retreat_pose
+from mjxgrasp.scene import SPHERE, make_object_params, sample_object_params
+from tests._physics_common import grasp_outcomes, wrist_motion
+
+BACKEND = "c"
+
+
+@pytest.fixture(scope="module")
+def grasps():
+    return grasp_outcomes(BACKEND)
+
+
+def test_scripted_grasp_holds(grasps):
+    held = grasps["closed"]["held"]
+    types = grasps["physics"].types
+    assert held[types == 0].sum() >= 9
+    assert held[types == 1].sum() >= 9
+    assert held[types == 2].sum() >= 8
+
+
+def test_open_fingers_object_stays_down(grasps):
+    assert not grasps["opened"]["held"].any()
+    lifted = grasps["opened"]["obj_z"][:, -1] - grasps["opened"]["z0"]
+    assert (lifted < 0.02).all()
+
+
+def test_held_force_balances_weight():
+    """Static hold of cuboids: the links' total force on the object = (0, 0, m g) within 5 %."""
+    ph = make_physics(None, 6, BACKEND, types=np.zeros(6, np.int32))
+    obj = sample_object_params(jax.random.PRNGKey(5), ph.types)
+    from mjxgrasp.physics.scripted import scripted_grasp
+
+    st, tr = jax.jit(lambda o, g: scripted_grasp(ph, o, g))(obj, object_ground_truth(ph, obj))
+    ro = ph.sense(st)
+    f = np.asarray(ro.force_world.sum(1))
+    mg = np.asarray(obj.mass) * 9.81
+    assert np.asarray(tr["held"]).all()
+    np.testing.assert_allclose(f[:, 2], mg, rtol=0.05)
+    assert (np.abs(f[:, :2]) < 0.05 * mg[:, None]).all()
+    # contact-frame normal components are compressive, normals unit length where in contact
+    fc = np.asarray(ro.force_contact)
+    inc = np.asarray(ro.in_contact)
+    assert (fc[..., 0][inc] > 0).all()
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(ro.normal_world)[inc], axis=-1), 1, 1e-5)
+    # hand-frame figures are the world ones rotated into the shell frame
+    rot = np.asarray(ro.hand_rot)
+    np.testing.assert_allclose(
+        np.einsum("bji,blj->bli", rot, np.asarray(ro.force_world)), ro.force_hand, atol=1e-4
+    )
+
+
+def test_resting_object_normal_force_equals_weight():
+    """Object on the ground (hand far away): summed ground normal force = m g within 5 %."""
+    import mujoco
+
+    ph = make_physics(None, 4, BACKEND, types=np.array([0, 0, 1, 1]))
+    obj = make_object_params(ph.types, [[0.06, 0.05, 0.15]] * 2 + [[0.04, 0.2, 0]] * 2,
+                             [0.1, 0.4, 0.2, 0.35])
+    far = jnp.tile(jnp.array([0.0, -0.3, 0.4, -np.pi / 2, 0, 0]), (4, 1))
+    st = ph.init(obj, far)
+    u = jnp.concatenate([far, jnp.zeros((4, 3))], -1)
+    for _ in range(20):
+        st = ph.step(st, u, 10)
+    ro = ph.sense(st)
+    assert np.asarray(ro.obj_ground).all()
+    # independent reference: mj_contactForce on each env's own MjData
+    for t, bt in ph.batches.items():
+        for k, env in enumerate(ph.slots[t]):
+            m = bt.get_model(k)
+            d = bt.get_data(k)
+            mujoco.mj_forward(m, d)
+            fn = 0.0
+            for c in range(d.ncon):
+                f6 = np.zeros(6)
+                mujoco.mj_contactForce(m, d, c, f6)
+                fn += f6[0] * abs(d.contact[c].frame[2])
+            np.testing.assert_allclose(fn, obj.mass[env] * 9.81, rtol=0.05)
+            np.testing.assert_allclose(m.body_mass[ph.obj_body], obj.mass[env], rtol=1e-6)
+
+
+def test_random_actions_no_nan_and_sphere_stays():
+    ph = make_physics(None, 6, BACKEND)
+    obj = sample_object_params(jax.random.PRNGKey(7), ph.types)
+    goal = object_ground_truth(ph, obj)
+    start = retreat_pose(goal, 0.15)
+    st = ph.init(obj, start)
+    sphere = ph.types == SPHERE
+
+    def body(carry, key):
+        s, u = carry
+        du = jax.random.uniform(key, (6, 9), minval=-1, maxval=1)
+        u = u + du * jnp.array([0.005] * 3 + [0.0087] * 3 + [0.14] * 3)
+        u = u.at[:, 6:].set(jnp.clip(u[:, 6:], 0, 3))
+        # keep the sphere envs' wrists still so that their spheres stay untouched
+        u = jnp.where(sphere[:, None], jnp.concatenate([start, jnp.zeros((6, 3))], -1), u)
+        s = ph.step(s, u, 1)
+        return (s, u), ph.sense(s).obj_pos
+
+    u0 = jnp.concatenate([start, jnp.zeros((6, 3))], -1)
+    keys = jax.random.split(jax.random.PRNGKey(8), 1000)
+    (st, _), pos = jax.jit(lambda s: jax.lax.scan(body, (s, u0), keys))(st)
+    leaves = jax.tree.leaves(ph.sense(st))
+    assert all(np.isfinite(np.asarray(x, float)).all() for x in leaves)
+    ro = ph.sense(st)
+    assert np.asarray(ro.obj_mount)[sphere].all()
+    assert (np.abs(np.asarray(pos)[:, sphere, :2] - np.array([0, 0.2])).max() < 2e-3)
+
+
+def test_wrist_motion_reaches_target():
+    pose, target = wrist_motion(make_physics(None, 3, BACKEND))
+    assert np.abs(pose[:, :3] - target[:, :3]).max() < 1e-3
+
+
+def test_step_is_pure_and_deterministic():
+    ph = make_physics(None, 3, BACKEND)
+    obj = sample_object_params(jax.random.PRNGKey(2), ph.types)
+    goal = object_ground_truth(ph, obj)
+    st0 = ph.init(obj, goal)
+    u = jnp.concatenate([goal, jnp.full((3, 3), 1.0)], -1)
+    a = ph.step(ph.step(st0, u, 5), u, 5)
+    b = ph.step(ph.step(st0, u, 5), u, 5)
+    np.testing.assert_array_equal(np.asarray(a.core), np.asarray(b.core))
+
+
+def test_bad_input_errors():
+    ph = make_physics(None, 3, BACKEND)
+    obj = sample_object_params(jax.random.PRNGKey(0), ph.types)
+    with pytest.raises(ValueError, match="wrist_pose"):
+        ph.init(obj, jnp.zeros((2, 6)))
+    st = ph.init(obj, jnp.zeros((3, 6)).at[:, 2].set(0.5))
+    with pytest.raises(ValueError, match="ctrl"):
+        ph.step(st, jnp.zeros((3, 8)))
+    with pytest.raises(ValueError, match="obj.type"):
+        ph.init(sample_object_params(jax.random.PRNGKey(0), np.array([2, 2, 2])), jnp.zeros((3, 6)))
+    with pytest.raises(ValueError, match="physics"):
+        resolve_backend("gpu")

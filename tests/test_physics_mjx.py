@@ -1,0 +1,43 @@
+"""Physics tests on the MJX-JAX back-end (CPU) and agreement with the C back-end.
+
+MJX compiles are slow on this CPU (about 1-2 min per object model for init + step), so the
+tests share one compiled scripted-grasp program for all 30 envs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests._physics_common import grasp_outcomes
+
+
+@pytest.fixture(scope="module")
+def mjx_grasps():
+    return grasp_outcomes("mjx")
+
+
+@pytest.fixture(scope="module")
+def c_grasps():
+    return grasp_outcomes("c")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_mjx_batched_steps_do_not_hang_and_hold(mjx_grasps):
+    """30 envs x 700 batched control steps on the CPU finish (pytest timeout guards a hang)."""
+    held = mjx_grasps["closed"]["held"]
+    types = mjx_grasps["physics"].types
+    assert held[types == 0].sum() >= 9
+    assert held[types == 1].sum() >= 9
+    assert held[types == 2].sum() >= 8
+    assert not mjx_grasps["opened"]["held"].any()
+    assert np.isfinite(mjx_grasps["closed"]["obj_z"]).all()
+
+
+@pytest.mark.slow
+def test_backends_agree_on_grasp_outcomes(mjx_grasps, c_grasps):
+    agree = mjx_grasps["closed"]["held"] == c_grasps["closed"]["held"]
+    assert agree.sum() >= 28
+    # same objects on both sides (same key and schedule)
+    np.testing.assert_array_equal(np.asarray(mjx_grasps["obj"].size), np.asarray(c_grasps["obj"].size))
