@@ -63,7 +63,7 @@ def ref_delta(forces, nrm, mu=1.0):
 
 def ref_delta_task(forces, pos, nrm, com, wrenches, mu=1.0):
     cols = []
-    for p, n in zip(pos, nrm):
+    for p, n in zip(pos, nrm, strict=False):
         t1, t2 = ref_basis(n)
         r = np.stack([n, t1, t2], 1)
         cols.append(np.vstack([r, np.cross(p - com, r.T).T]))
@@ -72,7 +72,10 @@ def ref_delta_task(forces, pos, nrm, com, wrenches, mu=1.0):
     for w in wrenches:
         lam = (np.linalg.pinv(g) @ w).reshape(-1, 3)
         f_add = np.array(
-            [np.stack(ref_basis(n), 1) @ lam_i[1:] + n * lam_i[0] for n, lam_i in zip(nrm, lam)]
+            [
+                np.stack(ref_basis(n), 1) @ lam_i[1:] + n * lam_i[0]
+                for n, lam_i in zip(nrm, lam, strict=False)
+            ]
         )
         out.append(ref_delta(forces + f_add, nrm, mu))
     return min(out)
@@ -238,7 +241,10 @@ def test_grasp_matrix_reproduces_the_wrench():
     g = np.asarray(M.grasp_matrix(*f32(pos, nrm, com, mask)), np.float64)
     assert g.shape == (6, 15)
     lam = rng.normal(size=(5, 3))
-    f = np.array([np.stack([n, *ref_basis(n)], 1) @ l for n, l in zip(nrm, lam)]) * mask[:, None]
+    f = (
+        np.array([np.stack([n, *ref_basis(n)], 1) @ lam_i for n, lam_i in zip(nrm, lam, strict=False)])
+        * mask[:, None]
+    )
     want = np.concatenate([f.sum(0), np.cross(pos - com, f).sum(0)])
     np.testing.assert_allclose(g @ lam.reshape(-1), want, atol=1e-5)
 
@@ -252,7 +258,8 @@ def test_delta_cur_matches_eq_4_21_with_a_pulling_contact():
     assert abs(got - ref_delta(forces, nrm)) < 1e-5
     skipped = forces[:2]
     defect = sum(
-        np.linalg.norm(f) * (n @ f - np.linalg.norm(f - (n @ f) * n)) for f, n in zip(skipped, nrm)
+        np.linalg.norm(f) * (n @ f - np.linalg.norm(f - (n @ f) * n))
+        for f, n in zip(skipped, nrm, strict=False)
     )
     defect /= np.linalg.norm(forces, axis=1).sum()
     assert abs(got - defect) > 0.1
@@ -371,7 +378,7 @@ def test_bad_input_raises_with_argument_names():
         M.delta_cur(n, n, m, mu=-1.0)
     with pytest.raises(ValueError, match="num_edges must be >= 3"):
         M.friction_cone_edges(n, num_edges=2)
-    with pytest.raises(ValueError, match="positions must have shape"):
+    with pytest.raises(ValueError, match=r"normals must have shape \(4, 3\)"):
         jax.jit(lambda p: M.grasp_matrix(p, n, jnp.zeros(3), m))(jnp.ones((4, 3)))
 
 
