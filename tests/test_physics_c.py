@@ -64,8 +64,9 @@ def test_resting_object_normal_force_equals_weight():
     import mujoco
 
     ph = make_physics(None, 4, BACKEND, types=np.array([0, 0, 1, 1]))
-    obj = make_object_params(ph.types, [[0.06, 0.05, 0.15]] * 2 + [[0.04, 0.2, 0]] * 2,
-                             [0.1, 0.4, 0.2, 0.35])
+    obj = make_object_params(
+        ph.types, [[0.06, 0.05, 0.15]] * 2 + [[0.04, 0.2, 0]] * 2, [0.1, 0.4, 0.2, 0.35]
+    )
     far = jnp.tile(jnp.array([0.0, -0.3, 0.4, -np.pi / 2, 0, 0]), (4, 1))
     st = ph.init(obj, far)
     u = jnp.concatenate([far, jnp.zeros((4, 3))], -1)
@@ -113,7 +114,7 @@ def test_random_actions_no_nan_and_sphere_stays():
     assert all(np.isfinite(np.asarray(x, float)).all() for x in leaves)
     ro = ph.sense(st)
     assert np.asarray(ro.obj_mount)[sphere].all()
-    assert (np.abs(np.asarray(pos)[:, sphere, :2] - np.array([0, 0.2])).max() < 2e-3)
+    assert np.abs(np.asarray(pos)[:, sphere, :2] - np.array([0, 0.2])).max() < 2e-3
 
 
 def test_wrist_motion_reaches_target():

@@ -40,4 +40,6 @@ def test_backends_agree_on_grasp_outcomes(mjx_grasps, c_grasps):
     agree = mjx_grasps["closed"]["held"] == c_grasps["closed"]["held"]
     assert agree.sum() >= 28
     # same objects on both sides (same key and schedule)
-    np.testing.assert_array_equal(np.asarray(mjx_grasps["obj"].size), np.asarray(c_grasps["obj"].size))
+    np.testing.assert_array_equal(
+        np.asarray(mjx_grasps["obj"].size), np.asarray(c_grasps["obj"].size)
+    )
