@@ -242,7 +242,9 @@ def test_grasp_matrix_reproduces_the_wrench():
     assert g.shape == (6, 15)
     lam = rng.normal(size=(5, 3))
     f = (
-        np.array([np.stack([n, *ref_basis(n)], 1) @ lam_i for n, lam_i in zip(nrm, lam, strict=False)])
+        np.array(
+            [np.stack([n, *ref_basis(n)], 1) @ lam_i for n, lam_i in zip(nrm, lam, strict=False)]
+        )
         * mask[:, None]
     )
     want = np.concatenate([f.sum(0), np.cross(pos - com, f).sum(0)])

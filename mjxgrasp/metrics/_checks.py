@@ -17,7 +17,9 @@ def float_dtype() -> jnp.dtype:
 def as_float(x, name: str, shape: tuple) -> jax.Array:
     """Cast ``x`` to the metric float dtype and check its shape; ``None`` in ``shape`` is free."""
     x = jnp.asarray(x)
-    ok = x.ndim == len(shape) and all(s is None or s == d for s, d in zip(shape, x.shape))
+    ok = x.ndim == len(shape) and all(
+        s is None or s == d for s, d in zip(shape, x.shape, strict=False)
+    )
     if not ok:
         want = (
             "("
