@@ -1,12 +1,23 @@
-"""Physics steps/s: MJX-JAX, C through the jitted callback path, raw mujoco.rollout (one run).
+"""Physics steps/s: C through the jitted callback path, raw MuJoCo from numpy, MJX-JAX (one run).
 
 Usage: .venv/bin/python bench/physics.py [--batch 64 256 1024] [--steps 200] [--no-mjx]
-Prints one line per (object type, B) with steps/s and the ratios c/raw and c/mjx.
+       [--timestep 0.005] [--cone elliptic] [--mjx-steps 20]
+
+Every configuration starts from realistic states: the final (holding) states of a scripted
+grasp of 30 objects (10 per type), tiled to the batch, stepped under their holding command.
+Prints one line per (object type, B): physics steps x envs per second of
+- raw_batch: `mujoco.batch.Batch.step` from numpy (same engine and threads as the c back-end),
+- raw_rollout: `mujoco.rollout.Rollout` on all cores from the same states (a model per env),
+- c_jit: `Physics.step` of the c back-end inside a jitted fori_loop (pure_callback round trips),
+- mjx: the MJX-JAX back-end (fewer steps: slow on a CPU),
+and the ratios c/raw_batch, c/raw_rollout, c/mjx, plus the single-thread mj_step cost (us,
+thread CPU time, immune to waiting for a core) of one env in the same states.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import os
 import time
 
@@ -17,54 +28,205 @@ import numpy as np
 from mujoco import rollout
 
 from mjxgrasp.physics import make_physics
-from mjxgrasp.physics.scripted import object_ground_truth
-from mjxgrasp.scene import build_mjcf, sample_object_params
+from mjxgrasp.physics.scripted import GraspScript, object_ground_truth, scripted_grasp
+from mjxgrasp.scene import SceneConfig, sample_object_params
+
+SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+NSUB = 4  # physics steps per callback
 
 
-def bench_backend(backend: str, t: int, b: int, nsub: int, nctrl: int) -> float:
-    ph = make_physics(None, b, backend, types=np.full(b, t, np.int32))
-    obj = sample_object_params(jax.random.PRNGKey(0), ph.types)
-    goal = object_ground_truth(ph, obj)
-    st = ph.init(obj, goal)
-    u = jnp.concatenate([goal, jnp.full((b, 3), 1.5)], -1)
-    run = jax.jit(lambda s: jax.lax.fori_loop(0, nctrl, lambda _, x: ph.step(x, u, nsub), s))
+def holding_states(cfg: SceneConfig):
+    """Final states of a scripted grasp of 10 objects per type on the c back-end."""
+    ph = make_physics(cfg, 30, "c")
+    obj = sample_object_params(jax.random.PRNGKey(1), ph.types)
+    state, trace = jax.jit(lambda o, g: scripted_grasp(ph, o, g))(obj, object_ground_truth(ph, obj))
+    return ph, state, np.asarray(trace["held"])
+
+
+def tile_state(src_ph, src, t: int, ph):
+    """B-env state of type t from the source envs of that type, repeated."""
+    idx = np.resize(src_ph.slots[t], ph.batch_size)
+    st = jax.tree.map(lambda x: x[idx], src)
+    return st.__class__(
+        core=st.core[:, : 2 * ph.nstate], ctrl=st.ctrl, obj=st.obj, readout=st.readout
+    )
+
+
+def bench_c_jit(ph, st, nctrl: int) -> float:
+    u = st.ctrl
+    run = jax.jit(lambda s: jax.lax.fori_loop(0, nctrl, lambda _, x: ph.step(x, u, NSUB), s))
     jax.block_until_ready(run(st))
     t0 = time.perf_counter()
     jax.block_until_ready(run(st))
-    return b * nsub * nctrl / (time.perf_counter() - t0)
+    return ph.batch_size * NSUB * nctrl / (time.perf_counter() - t0)
 
 
-def bench_raw(t: int, b: int, nsteps: int) -> float:
-    m = mujoco.MjModel.from_xml_string(build_mjcf(t))
-    d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    s0 = np.zeros((b, mujoco.mj_stateSize(m, spec)))
-    mujoco.mj_getState(m, d, s0[0], spec)
-    s0[:] = s0[0]
-    ctrl = np.zeros((b, nsteps, m.nu))
+def bench_mjx(cfg, t: int, b: int, nctrl: int) -> float:
+    ph = make_physics(cfg, b, "mjx", types=np.full(b, t, np.int32))
+    obj = sample_object_params(jax.random.PRNGKey(0), ph.types)
+    goal = object_ground_truth(ph, obj)
+    # hand at the grasp pose, fingers closed on the object (contacts as in a grasp)
+    st = ph.init(obj, goal, finger_pos=jnp.full((b, 3), 0.9))
+    u = jnp.concatenate([goal, jnp.full((b, 3), 1.5)], -1)
+    run = jax.jit(lambda s: jax.lax.fori_loop(0, nctrl, lambda _, x: ph.step(x, u, NSUB), s))
+    jax.block_until_ready(run(st))
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(st))
+    return b * NSUB * nctrl / (time.perf_counter() - t0)
+
+
+def bench_raw_batch(ph, st, nsteps: int) -> float:
+    """Batch.step from numpy: the same engine calls as the c back-end without JAX."""
+    t = int(ph.present[0])
+    bt = ph.batches[t]
+    rows = np.asarray(st.core).view(np.float64)[:, : bt.nstate].copy()
+    ph._write_objects(
+        t, {k: np.asarray(v, np.float64) for k, v in ph.object_fields(st.obj).items()}
+    )
+    bt.state[:] = rows
+    bt.step(nstep=NSUB)
+    bt.state[:] = rows
+    t0 = time.perf_counter()
+    for _ in range(nsteps // NSUB):
+        bt.step(nstep=NSUB)
+    return ph.batch_size * (nsteps // NSUB) * NSUB / (time.perf_counter() - t0)
+
+
+def per_env_models(ph, st) -> list[mujoco.MjModel]:
+    t = int(ph.present[0])
+    fields = {k: np.asarray(v, np.float64) for k, v in ph.object_fields(st.obj).items()}
+    g, b, dof = ph.obj_geom[t], ph.obj_body, ph.obj_dof
+    models = []
+    for i in range(ph.batch_size):
+        m = _copy_model(ph.models[t])
+        m.geom_size[g] = fields["geom_size"][i]
+        m.geom_rbound[g] = fields["geom_rbound"][i]
+        m.body_mass[b] = fields["body_mass"][i]
+        m.body_inertia[b] = fields["body_inertia"][i]
+        m.body_invweight0[b] = fields["body_invweight0"][i]
+        m.dof_invweight0[dof : dof + 6] = fields["dof_invweight0"][i]
+        models.append(m)
+    return models
+
+
+def _copy_model(m: mujoco.MjModel) -> mujoco.MjModel:
+    return copy.deepcopy(m)
+
+
+def bench_raw_rollout(ph, st, models, nsteps: int) -> float:
+    """mujoco.rollout from the same states (full-physics rows + warmstart), all cores."""
+    t = int(ph.present[0])
+    m0 = ph.models[t]
+    rows = np.asarray(st.core).view(np.float64)[:, : ph.batches[t].nstate]
+    full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    d = mujoco.MjData(m0)
+    init = np.zeros((ph.batch_size, mujoco.mj_stateSize(m0, full)))
+    warm = np.zeros((ph.batch_size, m0.nv))
+    for i in range(ph.batch_size):
+        mujoco.mj_setState(m0, d, rows[i], SPEC)
+        mujoco.mj_getState(m0, d, init[i], full)
+        warm[i] = d.qacc_warmstart
+    ctrl = np.repeat(rows[:, None, -m0.nu :], nsteps, 1)  # ctrl is the last state component
     n = os.cpu_count() or 1
+    datas = [mujoco.MjData(m0) for _ in range(n)]
     with rollout.Rollout(nthread=n) as r:
-        r.rollout(m, [mujoco.MjData(m) for _ in range(n)], s0, ctrl)
+        r.rollout(models, datas, init, ctrl, initial_warmstart=warm)
         t0 = time.perf_counter()
-        r.rollout(m, [mujoco.MjData(m) for _ in range(n)], s0, ctrl)
-        return b * nsteps / (time.perf_counter() - t0)
+        r.rollout(models, datas, init, ctrl, initial_warmstart=warm)
+        return ph.batch_size * nsteps / (time.perf_counter() - t0)
+
+
+def single_thread_us(ph, st, models, nsteps: int = 400) -> float:
+    """Mean mj_step thread CPU time over the first 8 envs, nsteps steps each."""
+    t = int(ph.present[0])
+    rows = np.asarray(st.core).view(np.float64)[:, : ph.batches[t].nstate]
+    total, n = 0.0, min(8, ph.batch_size)
+    for i in range(n):
+        m = models[i]
+        d = mujoco.MjData(m)
+        mujoco.mj_setState(m, d, rows[i], SPEC)
+        t0 = time.thread_time()
+        for _ in range(nsteps):
+            mujoco.mj_step(m, d)
+        total += time.thread_time() - t0
+    return 1e6 * total / (n * nsteps)
+
+
+def sweep(dts: list[float], cones: list[str], solver: str = "Newton") -> None:
+    """Scripted-grasp success of 30 objects, hold-force noise and speed per (dt, cone)."""
+    script = GraspScript()
+    for cone in cones:
+        for dt in dts:
+            cfg = SceneConfig(timestep=dt, cone=cone, solver=solver)
+            ph = make_physics(cfg, 30, "c")
+            obj = sample_object_params(jax.random.PRNGKey(1), ph.types)
+            goal = object_ground_truth(ph, obj)
+            run = jax.jit(lambda o, g, ph=ph: scripted_grasp(ph, o, g)[1])
+            jax.block_until_ready(run(obj, goal))
+            t0 = time.perf_counter()
+            tr = jax.tree.map(np.asarray, run(obj, goal))
+            wall = time.perf_counter() - t0
+            held = tr["held"]
+            # hold phase: the last script.hold seconds; skip its first 0.5 s
+            nh = script.steps(script.hold)
+            f = tr["normal_force"][:, -nh + script.steps(0.5) :]
+            diff_std = np.std(np.diff(f, axis=1), axis=1) / np.sqrt(2.0)
+            nsteps = f.shape[0] * tr["normal_force"].shape[1] * round(script.control_dt / dt)
+            parts = [f"dt={dt * 1e3:g}ms cone={cone} solver={solver} held={held.sum()}/30"]
+            for t, name in enumerate(("box", "cyl", "sph")):
+                k = (ph.types == t) & held
+                fm = np.median(f[k].mean(1)) if k.any() else float("nan")
+                nz = np.median(diff_std[k]) if k.any() else float("nan")
+                parts.append(f"{name}:held={held[ph.types == t].sum()} F={fm:.1f}N noise={nz:.2f}N")
+            parts.append(
+                f"wall={wall:.1f}s steps/s={nsteps / wall:.0f} sim_s/s={nsteps * dt / wall:.1f}"
+            )
+            print(" ".join(parts), flush=True)
 
 
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--batch", type=int, nargs="+", default=[64, 256, 1024])
     p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--mjx-steps", type=int, default=20)
     p.add_argument("--no-mjx", action="store_true")
+    p.add_argument("--mjx-batch", type=int, nargs="*", default=None, help="B with mjx (all)")
+    p.add_argument("--types", nargs="+", default=["box", "cylinder", "sphere"])
+    p.add_argument("--timestep", type=float, default=SceneConfig.timestep)
+    p.add_argument("--cone", default=SceneConfig.cone)
+    p.add_argument("--solver", default=SceneConfig.solver)
+    p.add_argument("--sweep", action="store_true", help="dt / cone sweep of scripted grasps")
+    p.add_argument("--sweep-dt", type=float, nargs="+", default=[0.002, 0.005, 0.01])
+    p.add_argument("--sweep-cone", nargs="+", default=["elliptic", "pyramidal"])
     a = p.parse_args()
+    if a.sweep:
+        sweep(a.sweep_dt, a.sweep_cone, a.solver)
+        return
+    cfg = SceneConfig(timestep=a.timestep, cone=a.cone, solver=a.solver)
+    src_ph, src, held = holding_states(cfg)
+    print(
+        f"# dt={a.timestep} cone={a.cone} solver={a.solver} source grasps held={held.sum()}/30",
+        flush=True,
+    )
     for t, name in enumerate(("box", "cylinder", "sphere")):
+        if name not in a.types:
+            continue
         for b in a.batch:
-            raw = bench_raw(t, b, a.steps)
-            c = bench_backend("c", t, b, 10, a.steps // 10)
-            mjx = 0.0 if a.no_mjx else bench_backend("mjx", t, b, 10, max(1, a.steps // 100))
+            ph = make_physics(cfg, b, "c", types=np.full(b, t, np.int32))
+            st = tile_state(src_ph, src, t, ph)
+            models = per_env_models(ph, st)
+            us = single_thread_us(ph, st, models)
+            raw_b = bench_raw_batch(ph, st, a.steps)
+            raw_r = bench_raw_rollout(ph, st, models, a.steps)
+            c = bench_c_jit(ph, st, a.steps // NSUB)
+            use_mjx = not a.no_mjx and (a.mjx_batch is None or b in a.mjx_batch)
+            mjx = bench_mjx(cfg, t, b, max(1, a.mjx_steps // NSUB)) if use_mjx else 0.0
+            nan = float("nan")
             print(
-                f"type={name} B={b} raw_rollout={raw:.0f} c_jit={c:.0f} mjx={mjx:.0f} "
-                f"c/raw={c / raw:.2f} c/mjx={(c / mjx) if mjx else float('nan'):.1f}",
+                f"type={name} B={b} mj_step_1thread={us:.1f}us raw_batch={raw_b:.0f} "
+                f"raw_rollout={raw_r:.0f} c_jit={c:.0f} mjx={mjx:.0f} "
+                f"c/raw_batch={c / raw_b:.2f} c/raw_rollout={c / raw_r:.2f} "
+                f"c/mjx={(c / mjx) if mjx else nan:.1f}",
                 flush=True,
             )
 

@@ -10,7 +10,7 @@ import pytest
 from mjxgrasp.physics import make_physics, resolve_backend
 from mjxgrasp.physics.scripted import object_ground_truth, retreat_pose
 from mjxgrasp.scene import SPHERE, make_object_params, sample_object_params
-from tests._physics_common import grasp_outcomes, wrist_motion
+from tests._physics_common import grasp_outcomes, vmap_matches_separate, wrist_motion
 
 BACKEND = "c"
 
@@ -145,3 +145,15 @@ def test_bad_input_errors():
         ph.init(sample_object_params(jax.random.PRNGKey(0), np.array([2, 2, 2])), jnp.zeros((3, 6)))
     with pytest.raises(ValueError, match="physics"):
         resolve_backend("gpu")
+
+
+def test_outer_vmap_over_models_equals_separate_calls():
+    """jit(vmap(...)) over a model axis of 2 (the training code's layout) gives bit-identical
+    states and readouts to two separate calls: the callback flattens the axis into 2 x B sims."""
+    ph = make_physics(None, 3, BACKEND)
+    vm, sep = vmap_matches_separate(ph)
+    for i in range(2):
+        for a, b in zip(vm[i], sep[i], strict=True):
+            np.testing.assert_array_equal(a, b)
+    # the two models really differ (different objects and commands)
+    assert not np.array_equal(sep[0][0], sep[1][0])

@@ -25,36 +25,45 @@ from mjxgrasp.physics.types import NU, PhysState, aggregate_readout, full_ctrl
 from mjxgrasp.scene.mjcf import LINK_BODIES, num_slots_c
 
 _FIELDS = 13  # found, force(3, contact frame), pos(3), normal(3), tangent(3)
+# object model fields written per simulation, and their per-env ndim in Physics.object_fields
+_EXPANDED = (
+    "geom_size",
+    "geom_rbound",
+    "geom_aabb",
+    "body_mass",
+    "body_inertia",
+    "body_invweight0",
+    "dof_invweight0",
+)
+_FIELD_NDIM = {
+    "geom_size": 2,
+    "geom_rbound": 1,
+    "body_mass": 1,
+    "body_inertia": 2,
+    "body_invweight0": 2,
+    "dof_invweight0": 2,
+}
 
 
 class CPhysics(Physics):
     """MuJoCo C back-end (all CPU cores), usable inside jit through pure_callback."""
 
     backend = "c"
+    # "expand_dims": an outer jax.vmap becomes one call on n x B sims (bench/physics.py
+    # --vmap measures it against "sequential", one call per model)
+    vmap_method = "expand_dims"
 
     def __init__(self, config, batch_size, types=None, nthread: int | None = None):
         super().__init__(config, batch_size, types)
         self.nthread = nthread or os.cpu_count() or 1
         self._lock = threading.Lock()
-        self.batches: dict[int, mjbatch.Batch] = {}
-        self.expanded: dict[int, dict[str, np.ndarray]] = {}
+        # Batch objects per number of model copies n (n > 1 under an outer jax.vmap, whose
+        # axis is flattened into n x B simulations); n = 1 is built now, others on first use
+        self._sims: dict[int, dict[int, tuple[mjbatch.Batch, dict, np.ndarray]]] = {}
+        sims = self._sims_for(1)
+        self.batches = {t: sims[t][0] for t in self.present}
+        self.expanded = {t: sims[t][1] for t in self.present}
         m0 = self.models[self.present[0]]
-        for t in self.present:
-            m = self.models[t]
-            bt = mjbatch.Batch(m, nsim=self.slots[t].size, nthread=self.nthread)
-            self.batches[t] = bt
-            self.expanded[t] = {
-                k: bt.expand(k)
-                for k in (
-                    "geom_size",
-                    "geom_rbound",
-                    "geom_aabb",
-                    "body_mass",
-                    "body_inertia",
-                    "body_invweight0",
-                    "dof_invweight0",
-                )
-            }
         # row length differs between the type models; rows are padded to the longest
         self.nstate = max(bt.nstate for bt in self.batches.values())
         # sensor layout (same in all models for the link sensors)
@@ -78,8 +87,20 @@ class CPhysics(Physics):
         self.nsens = max(self.models[t].nsensordata for t in self.present)
 
     # ---- host side ----------------------------------------------------------------------------
-    def _write_objects(self, t: int, fields: dict[str, np.ndarray]) -> None:
-        ex, idx = self.expanded[t], self.slots[t]
+    def _sims_for(self, n: int) -> dict[int, tuple[mjbatch.Batch, dict, np.ndarray]]:
+        """Per type: Batch of n x (type's slots) sims, its expanded object fields, and the
+        flat env indices (copy k, slot i -> k * B + i) they simulate."""
+        if n not in self._sims:
+            out = {}
+            for t in self.present:
+                idx = (np.arange(n)[:, None] * self.batch_size + self.slots[t][None]).ravel()
+                bt = mjbatch.Batch(self.models[t], nsim=idx.size, nthread=self.nthread)
+                out[t] = (bt, {k: bt.expand(k) for k in _EXPANDED}, idx)
+            self._sims[n] = out
+        return self._sims[n]
+
+    def _write_objects(self, t: int, fields: dict[str, np.ndarray], n: int = 1) -> None:
+        _, ex, idx = self._sims_for(n)[t]
         g, b, dof = self.obj_geom[t], self.obj_body, self.obj_dof
         gs = fields["geom_size"][idx]
         ex["geom_size"][:, g] = gs
@@ -97,32 +118,50 @@ class CPhysics(Physics):
         ex["dof_invweight0"][:, dof : dof + 6] = fields["dof_invweight0"][idx]
 
     def _host(self, rows_u32, fields, ctrl_full, qpos_init, n_substeps):
-        rows = np.ascontiguousarray(rows_u32).view(np.float64).copy()
-        fields = {k: np.asarray(v, np.float64) for k, v in fields.items()}
-        ctrl_full = np.asarray(ctrl_full, np.float64)
+        """Numpy side of a call. Arguments may carry extra leading axes (vmap_method
+        "expand_dims": size 1 where an argument is not batched); they are broadcast, flattened
+        into n x B envs and restored on the outputs."""
         b = self.batch_size
-        sens = np.zeros((b, self.nsens), np.float32)
-        qpos = np.zeros((b, self.nq), np.float32)
-        qvel = np.zeros((b, self.nv), np.float32)
-        time = np.zeros((b,), np.float32)
+        args = {"rows": (rows_u32, 2), "ctrl": (ctrl_full, 2)}
+        args.update({k: (v, _FIELD_NDIM[k]) for k, v in fields.items()})
+        if qpos_init is not None:
+            args["qpos"] = (qpos_init, 2)
+        lead = np.broadcast_shapes(*(np.shape(a)[: np.ndim(a) - nd] for a, nd in args.values()))
+        n = int(np.prod(lead, dtype=np.int64))
+
+        def flat(a, nd):
+            a = np.asarray(a)
+            a = np.broadcast_to(a, lead + a.shape[a.ndim - nd :])
+            return a.reshape((n * b,) + a.shape[len(lead) + 1 :])
+
+        rows = np.ascontiguousarray(flat(*args["rows"])).view(np.float64).copy()
+        ctrl = flat(*args["ctrl"]).astype(np.float64)
+        flds = {k: flat(*args[k]).astype(np.float64) for k in fields}
+        qinit = flat(*args["qpos"]).astype(np.float64) if qpos_init is not None else None
+        sens = np.zeros((n * b, self.nsens), np.float32)
+        qpos = np.zeros((n * b, self.nq), np.float32)
+        qvel = np.zeros((n * b, self.nv), np.float32)
+        time = np.zeros((n * b,), np.float32)
         with self._lock:
+            sims = self._sims_for(n)
             for t in self.present:
-                idx, bt = self.slots[t], self.batches[t]
-                self._write_objects(t, fields)
-                if qpos_init is not None:
+                bt, _, idx = sims[t]
+                self._write_objects(t, flds, n)
+                if qinit is not None:
                     bt.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
-                    bt.qpos[:] = np.asarray(qpos_init, np.float64)[idx]
-                    bt.ctrl[:] = ctrl_full[idx]
+                    bt.qpos[:] = qinit[idx]
+                    bt.ctrl[:] = ctrl[idx]
                     bt.forward()
                 else:
                     bt.state[:] = rows[idx, : bt.nstate]
-                    bt.ctrl[:] = ctrl_full[idx]
+                    bt.ctrl[:] = ctrl[idx]
                     bt.step(nstep=n_substeps)
                 rows[idx, : bt.nstate] = bt.state
                 sd = bt.sensordata
                 sens[idx, : sd.shape[1]] = sd
                 qpos[idx], qvel[idx], time[idx] = bt.qpos, bt.qvel, bt.time
-        return rows.view(np.uint32), sens, qpos, qvel, time
+        out = (rows.view(np.uint32), sens, qpos, qvel, time)
+        return tuple(o.reshape(lead + (b,) + o.shape[1:]) for o in out)
 
     def _call(self, rows, obj, ctrl, qpos_init, n_substeps):
         b = self.batch_size
@@ -141,14 +180,14 @@ class CPhysics(Physics):
             def cb(r, f, u):
                 return self._host(r, f, u, None, n_substeps)
 
-            out = jax.pure_callback(cb, shapes, rows, fields, fc, vmap_method="sequential")
+            out = jax.pure_callback(cb, shapes, rows, fields, fc, vmap_method=self.vmap_method)
         else:
 
             def cb(r, f, u, q):
                 return self._host(r, f, u, q, 0)
 
             out = jax.pure_callback(
-                cb, shapes, rows, fields, fc, qpos_init, vmap_method="sequential"
+                cb, shapes, rows, fields, fc, qpos_init, vmap_method=self.vmap_method
             )
         new_rows, sens, qpos, qvel, time = out
         return new_rows, self._readout(sens, qpos, qvel, time)

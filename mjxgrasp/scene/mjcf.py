@@ -36,6 +36,8 @@ NUM_LINKS = len(LINK_BODIES)
 # collision bits: hand 1, object 2, ground/mount 4, hand housing 8
 _HAND, _OBJ, _GROUND, _HOUSING = 1, 2, 4, 8
 
+_INTEGRATOR_XML = {"implicitfast": "implicitfast", "euler": "Euler", "implicit": "implicit"}
+
 MOUNT_TILT = np.deg2rad(5.0)
 MOUNT_Z0 = 0.01  # height of the bowl's apex plane through the mount axis
 MOUNT_PLATE_HALF = (0.05, 0.025, 0.004)  # radial, tangential, thickness halves
@@ -54,11 +56,12 @@ class SceneConfig:
     implicitfast); the timestep was chosen by bench/physics.py (docs/physics.md).
     """
 
-    timestep: float = 0.005
+    timestep: float = 0.01
     cone: str = "elliptic"  # or "pyramidal"
     condim: int = 4
     friction: float = 1.0  # hand-object (max rule: hand and object geoms carry it)
     ground_friction: float = 0.5
+    solver: str = "Newton"  # or "CG" (MuJoCo and MJX names)
     iterations: int = 6
     ls_iterations: int = 8
     integrator: str = "implicitfast"
@@ -87,6 +90,8 @@ class SceneConfig:
             raise ValueError(
                 f"integrator must be 'implicitfast', 'euler' or 'implicit', got {self.integrator!r}"
             )
+        if self.solver not in ("Newton", "CG"):
+            raise ValueError(f"solver must be 'Newton' or 'CG', got {self.solver!r}")
         if self.condim not in (1, 3, 4, 6):
             raise ValueError(f"condim must be 1, 3, 4 or 6, got {self.condim}")
         if not self.timestep > 0:
@@ -274,8 +279,8 @@ def build_mjcf(obj_type: int, config: SceneConfig | None = None, sensors: bool =
     cone = cfg.cone
     return f"""<mujoco model="reflex_{TYPE_NAMES[obj_type]}">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
-  <option timestep="{cfg.timestep}" cone="{cone}" solver="Newton" iterations="{cfg.iterations}"
-          ls_iterations="{cfg.ls_iterations}" integrator="{cfg.integrator}">
+  <option timestep="{cfg.timestep}" cone="{cone}" solver="{cfg.solver}" iterations="{cfg.iterations}"
+          ls_iterations="{cfg.ls_iterations}" integrator="{_INTEGRATOR_XML[cfg.integrator]}">
     <flag eulerdamp="disable"/>
   </option>
   <visual><global offwidth="640" offheight="480"/></visual>
