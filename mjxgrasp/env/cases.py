@@ -82,6 +82,16 @@ class GraspCase:
         shape = np.shape(self.object_type)
         return int(shape[0]) if shape else 1
 
+    def replace_error(self, wrist_error) -> GraspCase:
+        """The same objects with another wrist error (norms recomputed)."""
+        xp = jnp if isinstance(wrist_error, jax.Array) else np
+        return dataclasses.replace(
+            self,
+            wrist_error=wrist_error,
+            trans_l2_error=xp.linalg.norm(wrist_error[..., :3], axis=-1),
+            rot_l2_error=xp.linalg.norm(wrist_error[..., 3:], axis=-1),
+        )
+
     def take(self, index) -> GraspCase:
         """Cases at `index` (an int, slice or index array) along the leading axis."""
         return jax.tree_util.tree_map(lambda x: x[index], self)

@@ -132,7 +132,7 @@ def reward_terms(
     success_at_end: jax.Array,
     config: RewardConfig = RewardConfig(),
 ) -> dict[str, jax.Array]:
-    """Named reward terms and the total for one step.
+    """Named reward terms, the total for `reward_framework`, and `framework_<name>` for all four.
 
     delta is delta_task during refine and delta_cur after (the caller picks). success_at_end is 1 on the
     last step of an episode that ended with sustained holding, else 0 (used by `binary` only).
@@ -142,16 +142,19 @@ def reward_terms(
     eps_tau = eps_torque / config.eps_torque_scale
     eps = combine(eps_f, eps_tau, config.eps_torque_weight)
     delta_n = jnp.clip(delta, 0.0, config.delta_clip) / config.delta_clip
-    total = {
+    totals = {
         "epsdelta": combine(eps, delta_n, config.delta_weight),
         "delta": delta_n,
         "eps": eps,
-        "binary": jnp.asarray(success_at_end, eps.dtype),
-    }[reward_framework]
-    return {
+        "binary": jnp.broadcast_to(jnp.asarray(success_at_end, eps.dtype), eps.shape),
+    }
+    terms = {
         "eps_force_normalised": eps_f,
         "eps_torque_normalised": eps_tau,
         "eps_combined": eps,
         "delta_normalised": delta_n,
-        "total": total,
+        "total": totals[reward_framework],
     }
+    # what every framework would pay for this step, so runs can compare them in their logs
+    terms.update({f"framework_{name}": value for name, value in totals.items()})
+    return terms

@@ -1,0 +1,620 @@
+"""GraspRefineEnv: the grasp-refinement episode of thesis section 4.2 on either physics back-end.
+
+The env is natively batched: one env object holds `num_envs` grasps (the physics back-end's batch) and
+every array in its State has that leading axis. Its interface is brax's (`reset(key)`, `step(state,
+action)`, `observation_size`, `action_size`, `backend`), so brax's EpisodeWrapper and AutoResetWrapper run
+it (not VmapWrapper: the batch is already inside). Everything is jit-able with fixed shapes:
+
+- reset: draw a case per env slot (the slot's object type is fixed by the physics back-end; sizes, masses
+  and wrist errors are redrawn at every reset), teleport the open hand to a retreat waypoint, drive it in
+  to the erroneous wrist pose with the wrist PD controller (so it meets and may push the object, never
+  starting inside it), close each finger until it touches or reaches its limit, settle 0.5 s. Errors that
+  would hit the ground are rejected before simulating; resets that knock the object over (moved >
+  7.5 cm or turned > 80 deg) are redone with a new error, up to `max_reset_tries` times.
+- step: 15 refine steps at 3 Hz, then 6 lift steps while a scripted lift raises the wrist 0.15 m, then 6
+  hold steps; the policy acts throughout. Early ends (object shifted > 10 cm during refine, a proximal
+  joint > 3 rad, a drop after lift or during hold, a blown-up simulation) set `done`; after `done` an env
+  is frozen (its physics state is kept, reward 0), so a batch can run fixed-length episodes in lockstep.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxgrasp import metrics
+from mjxgrasp.env import cases as case_lib
+from mjxgrasp.env import frameworks as fw
+from mjxgrasp.physics import make_physics, pose_compose, resolve_backend
+from mjxgrasp.physics.types import quat_to_mat
+from mjxgrasp.scene.mjcf import SceneConfig
+from mjxgrasp.scene.objects import ObjectParams
+
+REFINE, LIFT, HOLD, ENDED = 0, 1, 2, 3
+GRAVITY = 9.81
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    """Every setting of the episode (SPEC sections 2-4); frozen, so no shared mutable defaults."""
+
+    num_envs: int = 3
+    physics: str = "auto"  # "mjx" | "c" | "auto"
+    contact_framework: str = "full"
+    reward_framework: str = "epsdelta"
+    scene: SceneConfig = SceneConfig()
+    rewards: fw.RewardConfig = fw.RewardConfig()
+    ranges: case_lib.SamplingRanges = case_lib.SamplingRanges()
+    bounds: fw.ObservationBounds = fw.ObservationBounds()
+    # episode
+    control_hz: float = 3.0
+    refine_steps: int = 15
+    lift_steps: int = 6
+    hold_steps: int = 6
+    lift_height: float = 0.15
+    max_translation_action: float = 0.005  # m per step, wrist frame
+    max_rotation_action: float = math.radians(0.5)  # rad per step, wrist frame (rpy)
+    max_finger_action: float = math.radians(8.0)  # rad per step, proximal joints
+    finger_limit: float = math.pi  # proximal joint range [0, pi]
+    max_object_shift: float = 0.10  # early end during refine
+    max_proximal_angle: float = 3.0  # early end during refine
+    # reward: metrics sampled at `chunks_per_step` evenly spaced points of each policy step, the reward
+    # is the mean of the last `reward_chunks` (the public code sampled the last ~70 % of each step)
+    chunks_per_step: int = 4
+    reward_chunks: int = 3
+    mu: float = 1.0
+    num_cone_edges: int = 4
+    # initialisation stage
+    retreat_position: tuple[float, float, float] = (
+        0.0,
+        0.0,
+        0.12,
+    )  # the original's waypoint, world
+    approach_time: float = 1.0  # s, retreat -> erroneous pose, linear in position
+    approach_settle_time: float = 0.2
+    close_speed: float = 2.0  # rad/s of the close-until-contact finger command
+    close_chunk_time: float = 0.02
+    close_max_time: float = 1.6
+    # added to a finger's target once it touches: the grip a position-controlled "close until
+    # contact" leaves (its command runs a little past the contact before the contact registers)
+    contact_squeeze: float = 0.2
+    settle_time: float = 0.5
+    max_reset_tries: int = 3
+    reset_max_shift: float = 0.075
+    reset_max_turn: float = math.radians(80.0)
+    error_candidates: int = 16  # wrist-error draws per reset for the ground-clearance rejection
+    # success: object off the ground and mount and raised at least this much above its start
+    lift_success_height: float = 0.02
+    # blow-up detection
+    max_abs_position: float = 5.0
+    max_speed: float = 50.0
+
+    def __post_init__(self) -> None:
+        fw.check_contact_framework(self.contact_framework)
+        fw.check_reward_framework(self.reward_framework)
+        resolve_backend(self.physics)
+        if self.num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
+        if not 1 <= self.reward_chunks <= self.chunks_per_step:
+            raise ValueError(
+                f"reward_chunks must be in [1, chunks_per_step={self.chunks_per_step}], "
+                f"got {self.reward_chunks}"
+            )
+
+    @property
+    def episode_length(self) -> int:
+        return self.refine_steps + self.lift_steps + self.hold_steps
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class State:
+    """brax-style env state; every leaf has the leading env axis."""
+
+    data: Any  # PhysState of the back-end
+    obs: jax.Array
+    reward: jax.Array
+    done: jax.Array
+    metrics: dict[str, jax.Array]
+    info: dict[str, Any]
+
+    @property
+    def pipeline_state(self) -> Any:
+        """brax's name for the physics state (its wrappers use it)."""
+        return self.data
+
+    def replace(self, **changes) -> State:
+        if "pipeline_state" in changes:
+            changes["data"] = changes.pop("pipeline_state")
+        return dataclasses.replace(self, **changes)
+
+
+METRIC_NAMES: tuple[str, ...] = (
+    "eps_force",
+    "eps_torque",
+    "delta_cur",
+    "delta_task",
+    "num_contacts",
+    "contact_force_sum",
+    "object_shift",
+    "stage",
+    "reward_eps_force",
+    "reward_eps_torque",
+    "reward_eps",
+    "reward_delta",
+    "reward_total",
+    "reward_framework_epsdelta",
+    "reward_framework_delta",
+    "reward_framework_eps",
+    "reward_framework_binary",
+    "sustained_lifting",
+    "sustained_holding",
+    "failed",
+)
+
+
+def _grasp_metrics(readout, obj_mass, mu: float, num_edges: int) -> dict[str, jax.Array]:
+    """eps_f, eps_tau, delta_cur, delta_task of each env from its contact readout (world frame)."""
+    com = readout.obj_pos
+    weight = obj_mass * GRAVITY
+    zeros = jnp.zeros_like(weight)
+    # the grasp must supply the upward force m g that holds the object against gravity
+    task = jnp.stack([zeros, zeros, weight, zeros, zeros, zeros], -1)[:, None, :]
+
+    def one(pos, normal, force, mask, c, w):
+        return (
+            metrics.epsilon_force(normal, mask, mu, num_edges),
+            metrics.epsilon_torque(pos, normal, c, mask, mu, num_edges),
+            metrics.delta_cur(force, normal, mask, mu),
+            metrics.delta_task(force, pos, normal, c, mask, w, mu),
+        )
+
+    eps_f, eps_tau, d_cur, d_task = jax.vmap(one)(
+        readout.pos_world,
+        readout.normal_world,
+        readout.force_world,
+        readout.in_contact,
+        com,
+        task,
+    )
+    return {"eps_force": eps_f, "eps_torque": eps_tau, "delta_cur": d_cur, "delta_task": d_task}
+
+
+def _finite_readout(readout) -> jax.Array:
+    leaves = jax.tree_util.tree_leaves(readout)
+    ok = jnp.ones(readout.obj_pos.shape[0], bool)
+    for leaf in leaves:
+        if jnp.issubdtype(leaf.dtype, jnp.floating):
+            ok &= jnp.all(jnp.isfinite(leaf.reshape(leaf.shape[0], -1)), axis=1)
+    return ok
+
+
+class GraspRefineEnv:
+    """Batched grasp refinement env (see module docstring); brax Env interface."""
+
+    def __init__(self, config: EnvConfig = EnvConfig(), types: np.ndarray | None = None):
+        self.config = config
+        self.physics = make_physics(config.scene, config.num_envs, config.physics, types)
+        self.types = self.physics.types
+        self.num_envs = config.num_envs
+        self.dt = self.physics.dt
+        step_time = 1.0 / config.control_hz
+        self.substeps_per_chunk = max(1, round(step_time / config.chunks_per_step / self.dt))
+        self.step_time = self.substeps_per_chunk * config.chunks_per_step * self.dt
+        self.close_substeps = max(1, round(config.close_chunk_time / self.dt))
+        chunk_time = self.close_substeps * self.dt
+        # control chunks of the initialisation: approach, hold, close until contact, settle
+        self.init_schedule = tuple(
+            max(1, round(t / chunk_time))
+            for t in (
+                config.approach_time,
+                config.approach_settle_time,
+                config.close_max_time,
+                config.settle_time,
+            )
+        )
+
+    # brax Env properties -------------------------------------------------------------------
+    @property
+    def observation_size(self) -> int:
+        return fw.observation_size(self.config.contact_framework)
+
+    @property
+    def action_size(self) -> int:
+        return 9
+
+    @property
+    def backend(self) -> str:
+        return self.physics.backend
+
+    @property
+    def unwrapped(self) -> GraspRefineEnv:
+        return self
+
+    # cases ------------------------------------------------------------------------------------
+    def sample_cases(self, key: jax.Array) -> case_lib.GraspCase:
+        """One training case per env slot, of the slot's object type, with errors that clear the ground."""
+        key_case, key_errors = jax.random.split(key)
+        keys = jax.random.split(key_case, self.num_envs)
+        cases = jax.vmap(lambda k, t: case_lib.sample_training_case(k, self.config.ranges, t))(
+            keys, jnp.asarray(self.types)
+        )
+        return cases.replace_error(self._ground_safe_errors(key_errors, cases))
+
+    def _ground_safe_errors(
+        self, key: jax.Array, cases: case_lib.GraspCase, keep_given: bool = True
+    ) -> jax.Array:
+        """First of the candidate wrist errors per env that clears the ground.
+
+        Candidates: the case's own error (when keep_given), then `error_candidates` uniform draws.
+        """
+        cfg = self.config
+        n = cfg.error_candidates
+        key_t, key_r = jax.random.split(key)
+        trans_max, rot_max = cfg.ranges.max_translation_error, cfg.ranges.max_rotation_error
+        trans = jax.random.uniform(
+            key_t, (self.num_envs, n, 3), minval=-trans_max, maxval=trans_max
+        )
+        rot = jax.random.uniform(key_r, (self.num_envs, n, 3), minval=-rot_max, maxval=rot_max)
+        if keep_given:
+            trans = jnp.concatenate([cases.wrist_error[:, None, :3], trans], 1)
+            rot = jnp.concatenate([cases.wrist_error[:, None, 3:], rot], 1)
+        height = case_lib.object_height(cases.object_type, cases.dims)
+        ok = (
+            case_lib.ground_clearance(height[:, None], trans[..., 1])
+            >= case_lib.MIN_GROUND_CLEARANCE
+        )
+        # fall back to zero translation error (always clears: h/2 >= 0.065 > 0.062)
+        first = jnp.argmax(ok, axis=1)
+        any_ok = jnp.any(ok, axis=1)
+        chosen_t = jnp.take_along_axis(trans, first[:, None, None], 1)[:, 0]
+        chosen_t = jnp.where(any_ok[:, None], chosen_t, 0.0)
+        chosen_r = jnp.take_along_axis(rot, first[:, None, None], 1)[:, 0]
+        return jnp.concatenate([chosen_t, chosen_r], -1)
+
+    # reset ------------------------------------------------------------------------------------
+    def reset(self, key: jax.Array) -> State:
+        """Fresh episodes with newly drawn training cases."""
+        key_cases, key_init = jax.random.split(key)
+        return self.reset_to_case(key_init, self.sample_cases(key_cases), resample_errors=True)
+
+    def reset_to_case(
+        self, key: jax.Array, case: case_lib.GraspCase, resample_errors: bool = False
+    ) -> State:
+        """Start episodes on given cases (batch of num_envs; slot types must match `self.types`).
+
+        A reset that knocks the object over is redone: with a new wrist error when `resample_errors`
+        (training), else with the same case (test cases stay as written). The number of tries is
+        logged in info['reset_tries'].
+        """
+        cfg = self.config
+        case = jax.tree_util.tree_map(jnp.asarray, case)
+        if case.object_type.shape != (self.num_envs,):
+            raise ValueError(
+                f"case must hold {self.num_envs} cases (one per env slot), got shape "
+                f"{case.object_type.shape}"
+            )
+        if not isinstance(case.object_type, jax.core.Tracer):
+            if not np.array_equal(np.asarray(case.object_type), self.types):
+                raise ValueError(
+                    "case object types must equal the env's slot types "
+                    f"{self.types.tolist()}; build the env with types=<the cases' types>"
+                )
+
+        def where_env(mask, new, old):
+            return jax.tree_util.tree_map(
+                lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b),
+                new,
+                old,
+            )
+
+        def attempt(carry):
+            tries, need, data, start, case_now, key_now = carry
+            key_now, key_error = jax.random.split(key_now)
+            if resample_errors:
+                fresh = self._ground_safe_errors(key_error, case_now, keep_given=False)
+                redo = need & (tries > 0)
+                case_now = case_now.replace_error(
+                    jnp.where(redo[:, None], fresh, case_now.wrist_error)
+                )
+            new_data, new_start, ok = self._initialise(case_now)
+            data = self.physics.select(need, new_data, data)
+            start = where_env(need, new_start, start)
+            return tries + 1, need & ~ok, data, start, case_now, key_now
+
+        data_shape, start_shape, _ = jax.eval_shape(self._initialise, case)
+        zeros = lambda tree: jax.tree_util.tree_map(  # noqa: E731
+            lambda x: jnp.zeros(x.shape, x.dtype), tree
+        )
+        need = jnp.ones(self.num_envs, bool)
+        carry = (jnp.asarray(0), need, zeros(data_shape), zeros(start_shape), case, key)
+        carry = jax.lax.while_loop(
+            lambda c: (c[0] < cfg.max_reset_tries) & jnp.any(c[1]), attempt, carry
+        )
+        tries, still_bad, data, start, case, _ = carry
+        readout = self.physics.sense(data)
+        finite = _finite_readout(readout)
+        obs = self._observe(readout, finite)
+        zeros = jnp.zeros(self.num_envs)
+        info = {
+            "step": jnp.zeros(self.num_envs, jnp.int32),
+            "command": data.ctrl,
+            "object_start_pos": start["pos"],
+            "object_start_quat": start["quat"],
+            "case": case,
+            "sustained_lifting": jnp.zeros(self.num_envs, bool),
+            "sustained_holding": jnp.zeros(self.num_envs, bool),
+            "failed": ~finite,
+            "reset_tries": jnp.broadcast_to(tries, (self.num_envs,)),
+            "reset_unstable": still_bad,
+        }
+        metric_values = {name: zeros for name in METRIC_NAMES}
+        return State(
+            data=data,
+            obs=obs,
+            reward=zeros,
+            done=~finite,
+            metrics=metric_values,
+            info=info,
+        )
+
+    def ground_truth_pose(self, case: case_lib.GraspCase) -> jax.Array:
+        """TCP pose (x, y, z, roll, pitch, yaw, world) 5 cm in front of the object's centre."""
+        obj = self._object_params(case)
+        centre = self.physics.spawn_position(obj)
+        rpy = jnp.broadcast_to(jnp.array([-math.pi / 2, 0.0, 0.0]), centre.shape)
+        return jnp.concatenate([centre - jnp.array([0.0, 0.05, 0.0]), rpy], -1)
+
+    def _object_params(self, case: case_lib.GraspCase) -> ObjectParams:
+        return ObjectParams(
+            type=jnp.asarray(self.types),
+            size=jnp.asarray(case.dims, jnp.float32),
+            mass=jnp.asarray(case.mass, jnp.float32),
+            inertia_scale=jnp.asarray(case.inertia_scale, jnp.float32),
+        )
+
+    def _initialise(self, case: case_lib.GraspCase):
+        """Approach, close until contact, settle. Returns (physics state, object start, ok flag).
+
+        One `lax.scan` over fixed-length control chunks with a phase schedule, so the physics step
+        appears once in the program (MJX compiles each call site separately).
+        """
+        cfg = self.config
+        phys = self.physics
+        obj = self._object_params(case)
+        target = pose_compose(
+            self.ground_truth_pose(case), jnp.asarray(case.wrist_error, jnp.float32)
+        )
+        retreat = jnp.concatenate(
+            [
+                jnp.broadcast_to(jnp.asarray(cfg.retreat_position), target[:, :3].shape),
+                target[:, 3:],
+            ],
+            -1,
+        )
+        data = phys.init(obj, retreat)
+        spawn_pos = phys.spawn_position(obj)
+        n_approach, n_hold, n_close, n_settle = self.init_schedule
+        close_start = n_approach + n_hold
+        settle_start = close_start + n_close
+        increment = cfg.close_speed * self.close_substeps * self.dt
+
+        def chunk(carry, k):
+            data, fingers, closing = carry
+            fraction = jnp.minimum((k + 1.0) / n_approach, 1.0)
+            pose = retreat + fraction * (target - retreat)
+            touching = _finger_contacts(phys.sense(data).in_contact)
+            in_close = (k >= close_start) & (k < settle_start)
+            closing = closing & ~(in_close & (touching | (fingers >= cfg.finger_limit)))
+            advance = in_close & closing
+            fingers = jnp.where(
+                advance, jnp.minimum(fingers + increment, cfg.finger_limit), fingers
+            )
+            squeeze = (k == settle_start) & touching
+            fingers = jnp.where(
+                squeeze, jnp.minimum(fingers + cfg.contact_squeeze, cfg.finger_limit), fingers
+            )
+            data = phys.step(data, jnp.concatenate([pose, fingers], -1), self.close_substeps)
+            return (data, fingers, closing), None
+
+        carry = (data, jnp.zeros((self.num_envs, 3)), jnp.ones((self.num_envs, 3), bool))
+        total = n_approach + n_hold + n_close + n_settle
+        (data, _, _), _ = jax.lax.scan(chunk, carry, jnp.arange(total, dtype=jnp.float32))
+        readout = phys.sense(data)
+        shift = jnp.linalg.norm(readout.obj_pos - spawn_pos, axis=-1)
+        # a sphere may roll in its mount; only boxes and cylinders can be knocked over
+        tilt = jnp.where(
+            jnp.asarray(self.types) == case_lib.SPHERE, 0.0, _tilt_angle(readout.obj_quat)
+        )
+        ok = (
+            (shift <= cfg.reset_max_shift) & (tilt <= cfg.reset_max_turn) & _finite_readout(readout)
+        )
+        start = {"pos": readout.obj_pos, "quat": readout.obj_quat}
+        return data, start, ok
+
+    # step -------------------------------------------------------------------------------------
+    def step(self, state: State, action: jax.Array) -> State:
+        """One policy step (1/3 s) for every env; ended envs stay frozen."""
+        cfg = self.config
+        phys = self.physics
+        action = jnp.clip(jnp.nan_to_num(jnp.asarray(action, jnp.float32)), -1.0, 1.0)
+        if action.shape != (self.num_envs, self.action_size):
+            raise ValueError(
+                f"action must have shape ({self.num_envs}, {self.action_size}), got {action.shape}"
+            )
+        step_index = state.info["step"]
+        stage = jnp.where(
+            step_index < cfg.refine_steps,
+            REFINE,
+            jnp.where(step_index < cfg.refine_steps + cfg.lift_steps, LIFT, HOLD),
+        )
+        active = ~state.done
+        command = state.info["command"]
+        increment = jnp.concatenate(
+            [
+                action[:, :3] * cfg.max_translation_action,
+                action[:, 3:6] * cfg.max_rotation_action,
+            ],
+            -1,
+        )
+        wrist = pose_compose(command[:, :6], increment)
+        fingers = jnp.clip(
+            command[:, 6:9] + action[:, 6:9] * cfg.max_finger_action, 0.0, cfg.finger_limit
+        )
+        lift_per_step = cfg.lift_height / cfg.lift_steps
+        lifting = (stage == LIFT).astype(jnp.float32)
+        start_command = jnp.concatenate([wrist, fingers], -1)
+        case = state.info["case"]
+        mass = jnp.asarray(case.mass, jnp.float32)
+
+        def chunk(data, k):
+            # the scripted lift ramps the wrist height linearly within the step
+            fraction = (k + 1.0) / cfg.chunks_per_step
+            ctrl = start_command.at[:, 2].add(lifting * lift_per_step * fraction)
+            data = phys.step(data, ctrl, self.substeps_per_chunk)
+            readout = phys.sense(data)
+            values = _grasp_metrics(readout, mass, cfg.mu, cfg.num_cone_edges)
+            return data, values
+
+        data, samples = jax.lax.scan(
+            chunk, state.data, jnp.arange(cfg.chunks_per_step, dtype=jnp.float32)
+        )
+        final_command = start_command.at[:, 2].add(lifting * lift_per_step)
+        readout = phys.sense(data)
+        finite = _finite_readout(readout)
+        # MuJoCo C resets an unstable simulation to its initial state (time 0) with a warning;
+        # a clock that did not advance by the step is that reset
+        clock_ok = readout.time >= state.data.readout.time + 0.5 * self.step_time
+        sane = (
+            finite
+            & clock_ok
+            & jnp.all(jnp.abs(readout.obj_pos) < cfg.max_abs_position, -1)
+            & (jnp.linalg.norm(readout.obj_linvel, axis=-1) < cfg.max_speed)
+        )
+        samples = jax.tree_util.tree_map(
+            lambda x: jnp.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0), samples
+        )
+        averaged = jax.tree_util.tree_map(
+            lambda x: jnp.mean(x[-cfg.reward_chunks :], axis=0), samples
+        )
+        delta = jnp.where(stage == REFINE, averaged["delta_task"], averaged["delta_cur"])
+
+        # episode logic
+        shift = jnp.linalg.norm(readout.obj_pos - state.info["object_start_pos"], axis=-1)
+        off_ground = (
+            ~readout.obj_ground
+            & ~readout.obj_mount
+            & (
+                readout.obj_pos[:, 2] - state.info["object_start_pos"][:, 2]
+                > cfg.lift_success_height
+            )
+        )
+        proximal_over = jnp.any(readout.joint_pos[:, :3] > cfg.max_proximal_angle, -1)
+        refine_end = (stage == REFINE) & ((shift > cfg.max_object_shift) | proximal_over)
+        last_lift = step_index == cfg.refine_steps + cfg.lift_steps - 1
+        last_step = step_index == cfg.episode_length - 1
+        lifted = jnp.where(last_lift, off_ground, state.info["sustained_lifting"])
+        drop_after_lift = last_lift & ~off_ground
+        drop_in_hold = (stage == HOLD) & ~off_ground
+        holding = last_step & off_ground & lifted
+        failed = ~sane
+        done_now = refine_end | drop_after_lift | drop_in_hold | last_step | failed
+        success_at_end = (holding & ~failed).astype(jnp.float32)
+
+        terms = fw.reward_terms(
+            cfg.reward_framework,
+            averaged["eps_force"],
+            averaged["eps_torque"],
+            delta,
+            success_at_end,
+            cfg.rewards,
+        )
+        reward = jnp.where(active & sane, terms["total"], 0.0)
+
+        obs = self._observe(readout, sane)
+        keep = lambda new, old: jnp.where(  # noqa: E731
+            active.reshape(active.shape + (1,) * (new.ndim - 1)), new, old
+        )
+        new_data = phys.select(active, data, state.data)
+        last = {
+            "eps_force": averaged["eps_force"],
+            "eps_torque": averaged["eps_torque"],
+            "delta_cur": averaged["delta_cur"],
+            "delta_task": averaged["delta_task"],
+            "num_contacts": jnp.sum(readout.in_contact, -1).astype(jnp.float32),
+            "contact_force_sum": jnp.sum(jnp.linalg.norm(readout.force_world, axis=-1), -1),
+            "object_shift": shift,
+            "stage": stage.astype(jnp.float32),
+            "reward_eps_force": terms["eps_force_normalised"],
+            "reward_eps_torque": terms["eps_torque_normalised"],
+            "reward_eps": terms["eps_combined"],
+            "reward_delta": terms["delta_normalised"],
+            "reward_total": reward,
+            **{
+                f"reward_framework_{name}": jnp.where(
+                    active & sane, terms[f"framework_{name}"], 0.0
+                )
+                for name in fw.REWARD_FRAMEWORKS
+            },
+            "sustained_lifting": lifted.astype(jnp.float32),
+            "sustained_holding": (holding & ~failed).astype(jnp.float32),
+            "failed": failed.astype(jnp.float32),
+        }
+        last = {k: jnp.where(sane, v, 0.0) if k != "failed" else v for k, v in last.items()}
+        new_metrics = {k: keep(v, state.metrics[k]) for k, v in last.items()}
+        info = dict(state.info)
+        info.update(
+            step=jnp.where(active, step_index + 1, step_index),
+            command=keep(final_command, command),
+            sustained_lifting=keep(lifted & sane, state.info["sustained_lifting"]),
+            sustained_holding=keep(holding & sane, state.info["sustained_holding"]),
+            failed=keep(failed, state.info["failed"]),
+        )
+        return State(
+            data=new_data,
+            obs=keep(obs, state.obs),
+            reward=reward,
+            done=state.done | (active & done_now),
+            metrics=new_metrics,
+            info=info,
+        )
+
+    def _observe(self, readout, valid: jax.Array) -> jax.Array:
+        """Scaled observation; zeros for envs whose readout is not finite."""
+
+        def one(joints, contact, pos, normal, force):
+            return fw.make_observation(
+                self.config.contact_framework,
+                joints,
+                contact,
+                pos,
+                normal,
+                force,
+                self.config.bounds,
+            )
+
+        clean = lambda x: jnp.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)  # noqa: E731
+        obs = jax.vmap(one)(
+            clean(readout.joint_pos),
+            readout.in_contact,
+            clean(readout.pos_hand),
+            clean(readout.normal_hand),
+            clean(readout.force_contact),
+        )
+        return jnp.where(valid[:, None], obs, 0.0)
+
+
+def _finger_contacts(in_contact: jax.Array) -> jax.Array:
+    """(B, 3): finger i touches with its proximal (link 1+i) or distal (link 4+i) link."""
+    return in_contact[:, 1:4] | in_contact[:, 4:7]
+
+
+def _tilt_angle(quat: jax.Array) -> jax.Array:
+    """Angle between the object's z axis and the world z axis (an upright object reads 0)."""
+    z_axis = quat_to_mat(quat)[..., :, 2]
+    return jnp.arccos(jnp.clip(z_axis[:, 2], -1.0, 1.0))
