@@ -1,0 +1,47 @@
+"""The env's physics-outcome and containment tests on the MJX-JAX back-end.
+
+One compile of reset and step (minutes on a CPU) is shared by the tests of this module.
+"""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from _env_common import ground_truth_cuboids
+
+from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+
+
+@pytest.fixture(scope="module")
+def env():
+    mjx_env = GraspRefineEnv(EnvConfig(num_envs=2, physics="mjx"), types=np.array([0, 0]))
+    assert mjx_env.backend == "mjx"
+    return mjx_env, jax.jit(mjx_env.reset_to_case), jax.jit(mjx_env.step)
+
+
+def test_mjx_zero_action_lifts_and_opening_drops_and_is_deterministic(env):
+    mjx_env, reset_to_case, step = env
+    opening = jnp.zeros((2, 9)).at[1, 6:].set(-1.0)
+    state = reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
+    again = reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
+    np.testing.assert_array_equal(np.asarray(state.obs), np.asarray(again.obs))
+    for _ in range(mjx_env.config.episode_length):
+        state = step(state, opening)
+        assert np.all(np.isfinite(np.asarray(state.obs)))
+    assert np.asarray(state.info["sustained_holding"]).tolist() == [True, False]
+    assert np.asarray(state.info["step"]).tolist() == [27, 21]
+
+
+def test_mjx_blown_up_simulation_is_contained(env):
+    _, reset_to_case, step = env
+    state = reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
+    core = dict(state.data.core)
+    core["qpos"] = core["qpos"].at[0, 0:3].set(jnp.nan)
+    state = state.replace(data=dataclasses.replace(state.data, core=core))
+    state = step(state, jnp.zeros((2, 9)))
+    assert np.all(np.isfinite(np.asarray(state.obs)))
+    assert np.all(np.isfinite(np.asarray(state.reward)))
+    assert np.asarray(state.info["failed"]).tolist() == [True, False]
+    assert np.asarray(state.done).tolist() == [True, False]
