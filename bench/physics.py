@@ -5,7 +5,9 @@ Usage: .venv/bin/python bench/physics.py [--batch 64 256 1024] [--steps 200] [--
 
 Every configuration starts from realistic states: the final (holding) states of a scripted
 grasp of 30 objects (10 per type), tiled to the batch, stepped under their holding command.
-Prints one line per (object type, B): physics steps x envs per second of
+Prints one line per (object type, B): physics steps x envs per wall second and per CPU second
+(process CPU time, all threads: robust to other jobs on the machine; x cores = the rate of an
+idle machine) of
 - raw_batch: `mujoco.batch.Batch.step` from numpy (same engine and threads as the c back-end),
 - raw_rollout: `mujoco.rollout.Rollout` on all cores from the same states (a model per env),
 - c_jit: `Physics.step` of the c back-end inside a jitted fori_loop (pure_callback round trips),
@@ -35,6 +37,13 @@ SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 NSUB = 4  # physics steps per callback
 
 
+def _rates(fn, work: int) -> tuple[float, float]:
+    """(work per wall second, work per CPU second of this process, all threads)."""
+    w0, c0 = time.perf_counter(), time.process_time()
+    fn()
+    return work / (time.perf_counter() - w0), work / (time.process_time() - c0)
+
+
 def holding_states(cfg: SceneConfig):
     """Final states of a scripted grasp of 10 objects per type on the c back-end."""
     ph = make_physics(cfg, 30, "c")
@@ -56,9 +65,7 @@ def bench_c_jit(ph, st, nctrl: int) -> float:
     u = st.ctrl
     run = jax.jit(lambda s: jax.lax.fori_loop(0, nctrl, lambda _, x: ph.step(x, u, NSUB), s))
     jax.block_until_ready(run(st))
-    t0 = time.perf_counter()
-    jax.block_until_ready(run(st))
-    return ph.batch_size * NSUB * nctrl / (time.perf_counter() - t0)
+    return _rates(lambda: jax.block_until_ready(run(st)), ph.batch_size * NSUB * nctrl)
 
 
 def bench_mjx(cfg, t: int, b: int, nctrl: int) -> float:
@@ -70,9 +77,7 @@ def bench_mjx(cfg, t: int, b: int, nctrl: int) -> float:
     u = jnp.concatenate([goal, jnp.full((b, 3), 1.5)], -1)
     run = jax.jit(lambda s: jax.lax.fori_loop(0, nctrl, lambda _, x: ph.step(x, u, NSUB), s))
     jax.block_until_ready(run(st))
-    t0 = time.perf_counter()
-    jax.block_until_ready(run(st))
-    return b * NSUB * nctrl / (time.perf_counter() - t0)
+    return _rates(lambda: jax.block_until_ready(run(st)), b * NSUB * nctrl)
 
 
 def bench_raw_batch(ph, st, nsteps: int) -> float:
@@ -86,10 +91,12 @@ def bench_raw_batch(ph, st, nsteps: int) -> float:
     bt.state[:] = rows
     bt.step(nstep=NSUB)
     bt.state[:] = rows
-    t0 = time.perf_counter()
-    for _ in range(nsteps // NSUB):
-        bt.step(nstep=NSUB)
-    return ph.batch_size * (nsteps // NSUB) * NSUB / (time.perf_counter() - t0)
+
+    def go():
+        for _ in range(nsteps // NSUB):
+            bt.step(nstep=NSUB)
+
+    return _rates(go, ph.batch_size * (nsteps // NSUB) * NSUB)
 
 
 def per_env_models(ph, st) -> list[mujoco.MjModel]:
@@ -131,9 +138,8 @@ def bench_raw_rollout(ph, st, models, nsteps: int) -> float:
     datas = [mujoco.MjData(m0) for _ in range(n)]
     with rollout.Rollout(nthread=n) as r:
         r.rollout(models, datas, init, ctrl, initial_warmstart=warm)
-        t0 = time.perf_counter()
-        r.rollout(models, datas, init, ctrl, initial_warmstart=warm)
-        return ph.batch_size * nsteps / (time.perf_counter() - t0)
+        go = lambda: r.rollout(models, datas, init, ctrl, initial_warmstart=warm)  # noqa: E731
+        return _rates(go, ph.batch_size * nsteps)
 
 
 def single_thread_us(ph, st, models, nsteps: int = 400) -> float:
@@ -220,13 +226,16 @@ def main() -> None:
             raw_r = bench_raw_rollout(ph, st, models, a.steps)
             c = bench_c_jit(ph, st, a.steps // NSUB)
             use_mjx = not a.no_mjx and (a.mjx_batch is None or b in a.mjx_batch)
-            mjx = bench_mjx(cfg, t, b, max(1, a.mjx_steps // NSUB)) if use_mjx else 0.0
-            nan = float("nan")
+            nan = (float("nan"), float("nan"))
+            mjx = bench_mjx(cfg, t, b, max(1, a.mjx_steps // NSUB)) if use_mjx else nan
             print(
-                f"type={name} B={b} mj_step_1thread={us:.1f}us raw_batch={raw_b:.0f} "
-                f"raw_rollout={raw_r:.0f} c_jit={c:.0f} mjx={mjx:.0f} "
-                f"c/raw_batch={c / raw_b:.2f} c/raw_rollout={c / raw_r:.2f} "
-                f"c/mjx={(c / mjx) if mjx else nan:.1f}",
+                f"type={name} B={b} mj_step_1thread={us:.1f}us | wall steps/s: "
+                f"raw_batch={raw_b[0]:.0f} raw_rollout={raw_r[0]:.0f} c_jit={c[0]:.0f} "
+                f"mjx={mjx[0]:.0f} c/raw_batch={c[0] / raw_b[0]:.2f} "
+                f"c/raw_rollout={c[0] / raw_r[0]:.2f} c/mjx={c[0] / mjx[0]:.1f} | "
+                f"per CPU-s: raw_batch={raw_b[1]:.0f} raw_rollout={raw_r[1]:.0f} c_jit={c[1]:.0f} "
+                f"mjx={mjx[1]:.0f} c/raw_batch={c[1] / raw_b[1]:.2f} "
+                f"c/raw_rollout={c[1] / raw_r[1]:.2f}",
                 flush=True,
             )
 
