@@ -197,6 +197,8 @@ def _finite_readout(readout) -> jax.Array:
 class GraspRefineEnv:
     """Batched grasp refinement env (see module docstring); brax Env interface."""
 
+    batched = True  # reset(key) returns num_envs episodes; the training loop does not vmap it
+
     def __init__(self, config: EnvConfig = EnvConfig(), types: np.ndarray | None = None):
         self.config = config
         self.physics = make_physics(config.scene, config.num_envs, config.physics, types)

@@ -142,8 +142,27 @@ def make_train(env: Any, config: TrainConfig) -> Trainer:
     sac = cfg.sac
     n_env, n_steps, n_pool = cfg.num_envs, cfg.steps_per_iter, cfg.pool_size
     obs_size, act_size = int(env.observation_size), int(env.action_size)
-    v_reset = jax.vmap(env.reset)
-    v_step = jax.vmap(env.step)
+    if getattr(env, "batched", False):
+        # a natively batched env (GraspRefineEnv): one reset(key) makes all num_envs episodes
+        if int(env.num_envs) != n_env:
+            raise ValueError(
+                f"the env holds {env.num_envs} environments but TrainConfig.num_envs is {n_env}"
+            )
+
+        def v_reset(keys: jax.Array) -> Any:
+            return env.reset(keys[0])
+
+        v_step = env.step
+    else:
+        v_reset = jax.vmap(env.reset)
+        v_step = jax.vmap(env.step)
+
+    def reset_pool(key: jax.Array) -> Any:
+        """n_pool fresh resets per env, leaves shaped (n_env, n_pool, ...)."""
+        keys = jax.random.split(key, n_pool * n_env)
+        keys = keys.reshape((n_pool, n_env) + keys.shape[1:])
+        pool = jax.vmap(v_reset)(keys)
+        return jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), pool)
 
     def init(key: jax.Array) -> TrainState:
         key_learner, key_env, key_run = jax.random.split(key, 3)
@@ -204,8 +223,7 @@ def make_train(env: Any, config: TrainConfig) -> Trainer:
 
     def iteration(ts: TrainState, _: None) -> tuple[TrainState, dict]:
         key, key_pool, key_steps, key_update = jax.random.split(ts.key, 4)
-        pool_keys = jax.random.split(key_pool, n_env * n_pool).reshape(n_env, n_pool, -1)
-        pool = jax.vmap(v_reset)(pool_keys)
+        pool = reset_pool(key_pool)
         ptr = ts.waiting.astype(jnp.int32)
         env_state = _select(ts.waiting, jax.tree.map(lambda x: x[:, 0], pool), ts.env_state)
         carry = (

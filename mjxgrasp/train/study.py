@@ -1,0 +1,448 @@
+"""The study driver behind train.py: every framework x every seed in one process, resumable.
+
+Each framework is one vmapped group (its own observation size and reward): the models of a group
+are seeds of one pure `train(key)` (mjxgrasp.train.loop.make_train) vmapped over keys, and one
+jitted function advances every group by `chunk_iters` iterations. Between chunks the driver writes
+per-model episode logs (CSV), per-framework TensorBoard scalars and, every `checkpoint_every`
+chunks (and on Ctrl-C), an atomic checkpoint of the whole training state, so `--resume` continues
+to the same result as an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import time
+import tomllib
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxgrasp.agent.sac import SACConfig
+from mjxgrasp.env.frameworks import RewardConfig
+from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.scene.mjcf import SceneConfig
+from mjxgrasp.train.checkpoint import CheckpointError, load_checkpoint, load_meta, save_checkpoint
+from mjxgrasp.train.frameworks import FRAMEWORKS, parse_frameworks
+from mjxgrasp.train.loop import TrainConfig, episode_table, make_train
+
+CHECKPOINT = "checkpoint.npz"
+TRAIN_KEYS = ("learning_starts", "train_freq", "reset_pool", "buffer_size")
+# env metrics copied into the per-episode logs (their values at the episode's last step)
+LOGGED_METRICS = (
+    "sustained_lifting",
+    "sustained_holding",
+    "failed",
+    "eps_force",
+    "eps_torque",
+    "delta_cur",
+    "delta_task",
+    "num_contacts",
+    "contact_force_sum",
+    "object_shift",
+    "stage",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyConfig:
+    """Everything a training run depends on; frozen (no shared mutable defaults)."""
+
+    frameworks: tuple[str, ...] = tuple(FRAMEWORKS)
+    seeds: int = 40
+    first_seed: int = 0
+    steps: int = 25_000
+    envs_per_model: int = 1
+    physics: str = "auto"
+    chunk_iters: int = 10
+    checkpoint_every: int = 5
+    env: EnvConfig = EnvConfig()
+    sac: SACConfig = SACConfig()
+    learning_starts: int = 100
+    train_freq: int = 32
+    reset_pool: int | None = 1
+    buffer_size: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "frameworks", parse_frameworks(self.frameworks))
+        for name in ("seeds", "steps", "envs_per_model", "chunk_iters", "checkpoint_every"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.train_freq % self.envs_per_model:
+            raise ValueError(
+                f"train_freq ({self.train_freq}) must be a multiple of envs_per_model "
+                f"({self.envs_per_model})"
+            )
+
+    def train_config(self) -> TrainConfig:
+        return TrainConfig(
+            total_steps=self.steps,
+            num_envs=self.envs_per_model,
+            train_freq=self.train_freq,
+            learning_starts=self.learning_starts,
+            buffer_size=self.buffer_size,
+            reset_pool=self.reset_pool,
+            sac=self.sac,
+        )
+
+    def env_config(self, framework: str) -> EnvConfig:
+        reward, contact = FRAMEWORKS[framework]
+        return dataclasses.replace(
+            self.env,
+            num_envs=self.envs_per_model,
+            physics=self.physics,
+            reward_framework=reward,
+            contact_framework=contact,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return _to_plain(dataclasses.asdict(self))
+
+    def fingerprint(self) -> str:
+        """Hash of everything that changes results (not the chunking of the run)."""
+        plain = self.to_dict()
+        for name in ("chunk_iters", "checkpoint_every"):
+            plain.pop(name)
+        return hashlib.sha256(json.dumps(plain, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _to_plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _to_plain(v) for k, v in value.items()}
+    if isinstance(value, (tuple, list)):
+        return [_to_plain(v) for v in value]
+    return value
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # a few minutes on a 2-core CPU: 2 frameworks x 2 seeds, a few episodes each
+    "smoke": {
+        "frameworks": "epsdelta-full,epsdelta-none",
+        "seeds": 2,
+        "steps": 320,
+        "learning_starts": 64,
+        "chunk_iters": 5,
+        "checkpoint_every": 1,
+    },
+    # the CPU reproduction of issue 7: 7 frameworks x 4 seeds x 25,000 steps
+    "cpu-study": {"frameworks": "all", "seeds": 4, "steps": 25_000},
+    # the thesis's design: 7 frameworks x 40 seeds x 25,000 steps
+    "study": {"frameworks": "all", "seeds": 40, "steps": 25_000},
+}
+
+_SECTIONS = {"env": EnvConfig, "scene": SceneConfig, "rewards": RewardConfig, "sac": SACConfig}
+
+
+def _check_keys(section: str, given: dict, cls) -> None:
+    valid = [f.name for f in dataclasses.fields(cls)]
+    for key in given:
+        if key not in valid:
+            raise ValueError(f"unknown key {key!r} in [{section}]; valid: {', '.join(valid)}")
+
+
+def _tuples(value: Any) -> Any:
+    return tuple(value) if isinstance(value, list) else value
+
+
+def config_from_dict(values: dict[str, Any], base: StudyConfig | None = None) -> StudyConfig:
+    """Apply a nested dict (the TOML layout: top-level study keys, [env], [env.scene],
+    [env.rewards], [sac]) on top of `base`; unknown keys raise ValueError listing the valid ones."""
+    base = base or StudyConfig()
+    values = dict(values)
+    env_values = dict(values.pop("env", {}))
+    sac_values = dict(values.pop("sac", {}))
+    scene_values = dict(env_values.pop("scene", {}))
+    reward_values = dict(env_values.pop("rewards", {}))
+    study_keys = [f.name for f in dataclasses.fields(StudyConfig) if f.name not in ("env", "sac")]
+    for key in values:
+        if key not in study_keys:
+            raise ValueError(
+                f"unknown key {key!r}; valid top-level keys: {', '.join(study_keys)} and the "
+                "sections [env], [env.scene], [env.rewards], [sac]"
+            )
+    _check_keys("env", env_values, EnvConfig)
+    _check_keys("env.scene", scene_values, SceneConfig)
+    _check_keys("env.rewards", reward_values, RewardConfig)
+    _check_keys("sac", sac_values, SACConfig)
+    env = base.env
+    if scene_values:
+        env = dataclasses.replace(env, scene=dataclasses.replace(env.scene, **scene_values))
+    if reward_values:
+        env = dataclasses.replace(env, rewards=dataclasses.replace(env.rewards, **reward_values))
+    env = dataclasses.replace(env, **{k: _tuples(v) for k, v in env_values.items()})
+    sac = dataclasses.replace(base.sac, **{k: _tuples(v) for k, v in sac_values.items()})
+    return dataclasses.replace(base, env=env, sac=sac, **values)
+
+
+def load_config_file(path: str, base: StudyConfig | None = None) -> StudyConfig:
+    """Read a TOML config (see configs/*.toml) on top of `base`."""
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"config file not found: {path}")
+    try:
+        with open(path, "rb") as handle:
+            values = tomllib.load(handle)
+    except tomllib.TOMLDecodeError as error:
+        raise ValueError(f"config file {path} is not valid TOML: {error}") from error
+    try:
+        return config_from_dict(values, base)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"config file {path}: {error}") from error
+
+
+def preset(name: str) -> StudyConfig:
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; valid: {', '.join(PRESETS)}")
+    return config_from_dict(PRESETS[name])
+
+
+# ------------------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class Group:
+    """One framework's vmapped models."""
+
+    framework: str
+    env: GraspRefineEnv
+    trainer: Any
+    seeds: np.ndarray
+
+
+class Study:
+    """Builds the groups, runs chunks, writes logs and checkpoints (see module docstring)."""
+
+    def __init__(self, config: StudyConfig, out: str):
+        self.config = config
+        self.out = out
+        train_config = config.train_config()
+        self.num_iters = train_config.num_iters
+        self.steps_per_iter = train_config.steps_per_iter
+        seeds = np.arange(config.first_seed, config.first_seed + config.seeds)
+        self.groups = []
+        for framework in config.frameworks:
+            env = GraspRefineEnv(config.env_config(framework))
+            self.groups.append(Group(framework, env, make_train(env, train_config), seeds))
+        self._compiled: dict[int, Any] = {}
+
+    # state ------------------------------------------------------------------------------------
+    def init_states(self) -> tuple:
+        """Fresh training states: the same seed keys in every framework (paired comparisons)."""
+        keys = jax.vmap(jax.random.key)(jnp.asarray(self.groups[0].seeds, jnp.uint32))
+        return tuple(jax.jit(jax.vmap(g.trainer.init))(keys) for g in self.groups)
+
+    def chunk_fn(self, n_iters: int):
+        if n_iters not in self._compiled:
+
+            def run(states):
+                return tuple(
+                    jax.vmap(lambda s, g=g: g.trainer.run_chunk(s, n_iters))(state)
+                    for g, state in zip(self.groups, states, strict=True)
+                )
+
+            # not donated: on Ctrl-C the last completed state must still be there to save
+            self._compiled[n_iters] = jax.jit(run)
+        return self._compiled[n_iters]
+
+    # files ------------------------------------------------------------------------------------
+    def log_path(self, framework: str, seed: int) -> str:
+        return os.path.join(self.out, "logs", framework, f"seed_{seed:03d}.csv")
+
+    def checkpoint_path(self) -> str:
+        return os.path.join(self.out, CHECKPOINT)
+
+    def write_config(self) -> None:
+        os.makedirs(self.out, exist_ok=True)
+        with open(os.path.join(self.out, "config.json"), "w") as handle:
+            json.dump(
+                {"config": self.config.to_dict(), "fingerprint": self.config.fingerprint()},
+                handle,
+                indent=2,
+            )
+
+    def save(self, states: tuple, iterations_done: int) -> None:
+        meta = {
+            "iterations_done": iterations_done,
+            "fingerprint": self.config.fingerprint(),
+            "frameworks": list(self.config.frameworks),
+            "seeds": self.config.seeds,
+        }
+        save_checkpoint(
+            self.checkpoint_path(),
+            {g.framework: s for g, s in zip(self.groups, states, strict=True)},
+            meta,
+        )
+
+    def restore(self) -> tuple[tuple, int]:
+        path = self.checkpoint_path()
+        meta = load_meta(path)
+        if meta.get("fingerprint") != self.config.fingerprint():
+            raise CheckpointError(
+                f"checkpoint {path} was written by another configuration "
+                f"(fingerprint {meta.get('fingerprint')} vs {self.config.fingerprint()}); "
+                "resume with the run's own settings (see its config.json)"
+            )
+        template = {g.framework: s for g, s in zip(self.groups, self.init_states(), strict=True)}
+        tree, meta = load_checkpoint(path, template)
+        done = int(meta["iterations_done"])
+        self._truncate_logs(done * self.steps_per_iter * self.config.envs_per_model)
+        return tuple(tree[g.framework] for g in self.groups), done
+
+    def _truncate_logs(self, env_steps: int) -> None:
+        """Drop log rows written after the checkpoint (they will be produced again)."""
+        for g in self.groups:
+            for seed in g.seeds:
+                path = self.log_path(g.framework, int(seed))
+                if not os.path.isfile(path):
+                    continue
+                with open(path, newline="") as handle:
+                    rows = list(csv.DictReader(handle))
+                    fields = rows[0].keys() if rows else None
+                if fields is None:
+                    continue
+                keep = [r for r in rows if int(r["env_steps"]) <= env_steps]
+                with open(path, "w", newline="") as handle:
+                    writer = csv.DictWriter(handle, fieldnames=list(fields))
+                    writer.writeheader()
+                    writer.writerows(keep)
+
+    def write_logs(self, logs: tuple, first_iter: int, n_iters: int) -> dict[str, float]:
+        """Append each model's finished episodes to its CSV; returns summary figures."""
+        summary = {"episodes": 0, "successes": 0, "framework_success": {}, "framework_scalars": {}}
+        steps_per_chunk_row = self.config.envs_per_model
+        for g, group_logs in zip(self.groups, logs, strict=True):
+            step_logs = jax.tree_util.tree_map(np.asarray, group_logs["step"])
+            update_logs = jax.tree_util.tree_map(np.asarray, group_logs["update"])
+            successes = episodes = 0
+            returns, contacts, forces = [], [], []
+            for m, seed in enumerate(g.seeds):
+                one = jax.tree_util.tree_map(lambda x, m=m: x[m], step_logs)
+                table = episode_table(one)
+                path = self.log_path(g.framework, int(seed))
+                os.makedirs(os.path.dirname(path), exist_ok=True)
+                fresh = not os.path.isfile(path)
+                critic = update_logs["critic_loss"][m]
+                actor = update_logs["actor_loss"][m]
+                with open(path, "a", newline="") as handle:
+                    writer = csv.writer(handle)
+                    if fresh:
+                        writer.writerow(
+                            [
+                                "framework",
+                                "seed",
+                                "env_steps",
+                                "env",
+                                "episode_return",
+                                "episode_length",
+                                *LOGGED_METRICS,
+                                "critic_loss",
+                                "actor_loss",
+                            ]
+                        )
+                    for i in range(len(table["step"])):
+                        row_step = int(table["step"][i])
+                        env_steps = (
+                            first_iter * self.steps_per_iter + row_step + 1
+                        ) * steps_per_chunk_row
+                        local = min(row_step // self.steps_per_iter, n_iters - 1)
+                        writer.writerow(
+                            [
+                                g.framework,
+                                int(seed),
+                                env_steps,
+                                int(table["env"][i]),
+                                f"{float(table['episode_return'][i]):.6g}",
+                                int(table["episode_length"][i]),
+                                *[f"{float(table[k][i]):.6g}" for k in LOGGED_METRICS],
+                                f"{float(critic[local]):.6g}",
+                                f"{float(actor[local]):.6g}",
+                            ]
+                        )
+                held = table["sustained_holding"] > 0
+                successes += int(held.sum())
+                episodes += len(held)
+                returns.extend(table["episode_return"].tolist())
+                contacts.extend(table["num_contacts"].tolist())
+                forces.extend(table["contact_force_sum"].tolist())
+            summary["episodes"] += episodes
+            summary["successes"] += successes
+            summary["framework_success"][g.framework] = (
+                successes / episodes if episodes else math.nan
+            )
+        return summary
+
+
+def run_study(config: StudyConfig, out: str, resume: bool = False, progress: bool = True) -> dict:
+    """Train every model of `config`, writing into `out`. Returns a small summary dict."""
+    study = Study(config, out)
+    if resume:
+        states, done = study.restore()
+    else:
+        if os.path.isfile(study.checkpoint_path()):
+            raise FileExistsError(
+                f"{out} already holds a run ({CHECKPOINT}); pass --resume to continue it or choose "
+                "another --out"
+            )
+        states, done = study.init_states(), 0
+    study.write_config()
+    total = study.num_iters
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=done, unit="iter", desc="training", dynamic_ncols=True)
+    from tensorboardX import SummaryWriter
+
+    writers = {f: SummaryWriter(os.path.join(out, "tensorboard", f)) for f in config.frameworks}
+    episodes = successes = 0
+    chunks = 0
+    started = time.time()
+    try:
+        while done < total:
+            n = min(config.chunk_iters, total - done)
+            new_states, logs = study.chunk_fn(n)(states)
+            jax.block_until_ready(new_states)
+            states = new_states
+            summary = study.write_logs(logs, done, n)
+            done += n
+            chunks += 1
+            env_steps = done * study.steps_per_iter * config.envs_per_model
+            for framework, scalars in summary["framework_scalars"].items():
+                for name, value in scalars.items():
+                    if math.isfinite(value):
+                        writers[framework].add_scalar(name, value, env_steps)
+                writers[framework].flush()
+            episodes += summary["episodes"]
+            successes += summary["successes"]
+            if chunks % config.checkpoint_every == 0 or done == total:
+                study.save(states, done)
+            if bar is not None:
+                bar.update(n)
+                rate = summary["successes"] / max(summary["episodes"], 1)
+                bar.set_postfix(episodes=episodes, success=f"{rate:.2f}")
+    except KeyboardInterrupt:
+        study.save(states, done)
+        if bar is not None:
+            bar.close()
+        print(
+            f"\ninterrupted: checkpoint of iteration {done}/{total} in {study.checkpoint_path()}; "
+            "continue with --resume"
+        )
+        raise
+    if bar is not None:
+        bar.close()
+    for writer in writers.values():
+        writer.close()
+    return {
+        "iterations": done,
+        "episodes": episodes,
+        "success_rate": successes / max(episodes, 1),
+        "seconds": time.time() - started,
+        "out": out,
+    }
