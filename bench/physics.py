@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import os
 import time
 
@@ -31,7 +32,7 @@ from mujoco import rollout
 
 from mjxgrasp.physics import make_physics
 from mjxgrasp.physics.scripted import GraspScript, object_ground_truth, scripted_grasp
-from mjxgrasp.scene import SceneConfig, sample_object_params
+from mjxgrasp.scene import SceneConfig, build_mjcf, sample_object_params
 
 SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 NSUB = 4  # physics steps per callback
@@ -190,6 +191,91 @@ def sweep(dts: list[float], cones: list[str], solver: str = "Newton") -> None:
             print(" ".join(parts), flush=True)
 
 
+def profile(cfg: SceneConfig) -> None:
+    """Single-thread mj_step cost (thread CPU time, us) in holding states, with ablations:
+    where a step's time goes (contacts, solver, sensors, integrator, collision)."""
+    src_ph, src, held = holding_states(cfg)
+    print(f"# profile dt={cfg.timestep} held={held.sum()}/30 (us per mj_step, 1 thread)")
+    variants = {
+        "base": {},
+        "no_sensors": {"sensors": False},
+        "euler": {"integrator": "euler"},
+        "pyramidal": {"cone": "pyramidal"},
+        "CG": {"solver": "CG"},
+        "iterations3": {"iterations": 3},
+    }
+    for t, name in enumerate(("box", "cylinder", "sphere")):
+        ph = make_physics(cfg, 8, "c", types=np.full(8, t, np.int32))
+        st = tile_state(src_ph, src, t, ph)
+        fields = {k: np.asarray(v, np.float64) for k, v in ph.object_fields(st.obj).items()}
+        rows = np.asarray(st.core).view(np.float64)
+        parts = [f"type={name}"]
+
+        def model(sensors=True, flags=0, t=t, ph=ph, fields=fields, **kw):
+            m = mujoco.MjModel.from_xml_string(
+                build_mjcf(t, dataclasses.replace(cfg, **kw), sensors=sensors)
+            )
+            m.opt.disableflags |= flags
+            return [_with_object(m, ph, t, fields, i) for i in range(8)]
+
+        for label, kw in variants.items():
+            parts.append(f"{label}={single_thread_us(ph, st, model(**kw)):.1f}")
+        for label, flag in (
+            ("no_contact", mujoco.mjtDisableBit.mjDSBL_CONTACT),
+            ("no_constraint", mujoco.mjtDisableBit.mjDSBL_CONSTRAINT),
+        ):
+            parts.append(f"{label}={single_thread_us(ph, st, model(flags=flag)):.1f}")
+        m = model()[0]
+        d = mujoco.MjData(m)
+        mujoco.mj_setState(m, d, rows[0, : mujoco.mj_stateSize(m, SPEC)], SPEC)
+        mujoco.mj_forward(m, d)
+        nefc = d.nefc
+        t0 = time.thread_time()
+        for _ in range(500):
+            mujoco.mj_collision(m, d)
+        col = 1e6 * (time.thread_time() - t0) / 500
+        parts.append(f"| mj_collision={col:.1f} ncon={d.ncon} nefc={nefc}")
+        print(" ".join(parts), flush=True)
+
+
+def _with_object(m, ph, t, fields, i):
+    g, b, dof = m.geom("object").id, ph.obj_body, ph.obj_dof
+    m = copy.deepcopy(m)
+    m.geom_size[g] = fields["geom_size"][i]
+    m.geom_rbound[g] = fields["geom_rbound"][i]
+    m.body_mass[b] = fields["body_mass"][i]
+    m.body_inertia[b] = fields["body_inertia"][i]
+    m.body_invweight0[b] = fields["body_invweight0"][i]
+    m.dof_invweight0[dof : dof + 6] = fields["dof_invweight0"][i]
+    return m
+
+
+def vmap_methods(cfg: SceneConfig, k: int = 8, b: int = 48, nctrl: int = 10) -> None:
+    """c back-end under an outer vmap over k models: expand_dims (one call on k x B sims) vs
+    sequential (k calls), alternating twice; the results must be bit-identical."""
+    ph = make_physics(cfg, b, "c")
+    keys = jax.random.split(jax.random.PRNGKey(0), k)
+    objs = jax.vmap(lambda key: sample_object_params(key, ph.types))(keys)
+    goals = jax.vmap(lambda o: object_ground_truth(ph, o))(objs)
+
+    def run(o, g):
+        st = ph.init(o, g, finger_pos=jnp.full((b, 3), 0.5))
+        u = jnp.concatenate([g, jnp.full((b, 3), 1.2)], -1)
+        return jax.lax.fori_loop(0, nctrl, lambda _, s: ph.step(s, u, NSUB), st)
+
+    cores = {}
+    for method in ("expand_dims", "sequential") * 2:
+        ph.vmap_method = method
+        f = jax.jit(jax.vmap(run))
+        jax.block_until_ready(f(objs, goals))
+        go = lambda f=f, m=method: cores.setdefault(m, jax.block_until_ready(f(objs, goals).core))  # noqa: E731
+        wall, cpu = _rates(go, 1)
+        n = k * b * nctrl * NSUB
+        print(f"vmap k={k} B={b} {method}: {n * wall:.0f} steps/s wall, {n * cpu:.0f} per CPU-s")
+    same = np.array_equal(np.asarray(cores["expand_dims"]), np.asarray(cores["sequential"]))
+    print(f"vmap results identical: {same}")
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--batch", type=int, nargs="+", default=[64, 256, 1024])
@@ -204,7 +290,15 @@ def main() -> None:
     p.add_argument("--sweep", action="store_true", help="dt / cone sweep of scripted grasps")
     p.add_argument("--sweep-dt", type=float, nargs="+", default=[0.002, 0.005, 0.01])
     p.add_argument("--sweep-cone", nargs="+", default=["elliptic", "pyramidal"])
+    p.add_argument("--profile", action="store_true", help="single-thread step cost ablations")
+    p.add_argument("--vmap", action="store_true", help="outer-vmap methods of the c back-end")
     a = p.parse_args()
+    if a.vmap:
+        vmap_methods(SceneConfig(timestep=a.timestep, cone=a.cone, solver=a.solver))
+        return
+    if a.profile:
+        profile(SceneConfig(timestep=a.timestep, cone=a.cone, solver=a.solver))
+        return
     if a.sweep:
         sweep(a.sweep_dt, a.sweep_cone, a.solver)
         return
