@@ -1,8 +1,9 @@
 """Throughput of the jitted, vmapped metrics against a per-grasp numpy + scipy Qhull loop.
 
-Prints one line: grasps/s for eps_f + eps_tau and for delta_task (JAX, batch B, C contacts),
-the same for the reference loop, and the ratios. Timings on one machine in one run.
-Usage: .venv/bin/python bench/metrics.py [--batch 4096] [--contacts 7] [--loop 256]
+Prints one line per method: grasps/s for eps_f + eps_tau (JAX: the default cone method and the
+reference enumeration of all point triples, at each batch size; the Qhull loop), each with its
+ratio to the Qhull loop timed in the same run, then the same for delta_task.
+Usage: .venv/bin/python bench/metrics.py [--batch 256 4096] [--contacts 7] [--loop 256]
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 import mjxgrasp.metrics as M
+from mjxgrasp.metrics import hull
+from mjxgrasp.metrics.cones import torque_primitives
 
 
 def grasps(rng, batch, c):
@@ -67,6 +70,15 @@ def ref_delta_task(forces, pos, nrm, com, w, mu=1.0):
     return (mag * marg).sum() / mag.sum()
 
 
+def enumeration_pair(p, n, c, m):
+    """eps_f, eps_tau by the reference enumeration of all point triples (hull.inradius)."""
+    e = M.friction_cone_edges(n)
+    active = jnp.repeat(m, e.shape[1])
+    ok = jnp.sum(m) >= 2
+    pts = (e, torque_primitives(e, p, c))
+    return tuple(jnp.where(ok, hull.inradius(x.reshape(-1, 3), active)[0], 0.0) for x in pts)
+
+
 def timed(fn, *args, repeats=3):
     jax.block_until_ready(fn(*args))  # compile
     best = np.inf
@@ -79,42 +91,50 @@ def timed(fn, *args, repeats=3):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--batch", type=int, default=4096)
+    ap.add_argument("--batch", type=int, nargs="+", default=[256, 4096])
     ap.add_argument("--contacts", type=int, default=7)
     ap.add_argument("--loop", type=int, default=256, help="grasps timed in the reference loop")
     args = ap.parse_args()
+    big = max(args.batch)
     rng = np.random.default_rng(0)
-    pos, nrm, com, mask, forces = grasps(rng, args.batch, args.contacts)
+    pos, nrm, com, mask, forces = grasps(rng, big, args.contacts)
     w = np.array([[0.0, 0, 2.943, 0, 0, 0]])
     jpos, jnrm, jcom, jforces = (jnp.asarray(x, jnp.float32) for x in (pos, nrm, com, forces))
     jmask, jw = jnp.asarray(mask), jnp.asarray(w, jnp.float32)
 
-    eps = jax.jit(
-        jax.vmap(lambda p, n, c, m: (M.epsilon_force(n, m), M.epsilon_torque(p, n, c, m)))
-    )
-    dtask = jax.jit(jax.vmap(lambda f, p, n, c, m: M.delta_task(f, p, n, c, m, jw)))
-    t_eps = timed(eps, jpos, jnrm, jcom, jmask)
-    t_dt = timed(dtask, jforces, jpos, jnrm, jcom, jmask)
-
-    k = min(args.loop, args.batch)
+    k = min(args.loop, big)
     t0 = time.perf_counter()
-    ref_e = [ref_eps_pair(pos[i], nrm[i], com[i]) for i in range(k)]
-    t_ref_eps = (time.perf_counter() - t0) / k
+    ref_e = np.array([ref_eps_pair(pos[i], nrm[i], com[i]) for i in range(k)])
+    g_ref = k / (time.perf_counter() - t0)
     t0 = time.perf_counter()
     ref_d = [ref_delta_task(forces[i], pos[i], nrm[i], com[i], w[0]) for i in range(k)]
-    t_ref_dt = (time.perf_counter() - t0) / k
+    g_rdt = k / (time.perf_counter() - t0)
+    plat = jax.devices()[0].platform
+    print(f"C={args.contacts} {plat}: eps_f+eps_tau qhull loop {g_ref:.0f} grasps/s (1.00x)")
 
-    ef, et = (np.asarray(x)[:k] for x in eps(jpos, jnrm, jcom, jmask))
-    err = max(np.abs(ef - [r[0] for r in ref_e]).max(), np.abs(et - [r[1] for r in ref_e]).max())
+    methods = {
+        "cone (default)": lambda p, n, c, m: (M.epsilon_force(n, m), M.epsilon_torque(p, n, c, m)),
+        "enumeration": enumeration_pair,
+    }
+    for name, fn in methods.items():
+        f = jax.jit(jax.vmap(fn))
+        for b in sorted(args.batch):
+            a = (jpos[:b], jnrm[:b], jcom[:b], jmask[:b])
+            g = b / timed(f, *a, repeats=3 if name.startswith("cone") else 1)
+            ef, et = (np.asarray(x)[:k] for x in f(*a))
+            kk = min(k, b)
+            err = max(np.abs(ef[:kk] - ref_e[:kk, 0]).max(), np.abs(et[:kk] - ref_e[:kk, 1]).max())
+            print(
+                f"C={args.contacts} B={b} {plat}: eps_f+eps_tau {name} {g:.0f} grasps/s, "
+                f"{g / g_ref:.2f}x qhull loop (max |diff| {err:.1e} on {kk})"
+            )
+
+    dtask = jax.jit(jax.vmap(lambda f, p, n, c, m: M.delta_task(f, p, n, c, m, jw)))
+    t_dt = timed(dtask, jforces, jpos, jnrm, jcom, jmask)
     derr = np.abs(np.asarray(dtask(jforces, jpos, jnrm, jcom, jmask))[:k] - ref_d).max()
-    g_eps, g_ref = args.batch / t_eps, 1 / t_ref_eps
-    g_dt, g_rdt = args.batch / t_dt, 1 / t_ref_dt
     print(
-        f"C={args.contacts} B={args.batch} {jax.devices()[0].platform}: "
-        f"eps_f+eps_tau jax {g_eps:.0f} grasps/s, qhull loop {g_ref:.0f} grasps/s, "
-        f"ratio {g_eps / g_ref:.2f}x (max |diff| {err:.1e}); "
-        f"delta_task jax {g_dt:.0f} grasps/s, numpy loop {g_rdt:.0f} grasps/s, "
-        f"ratio {g_dt / g_rdt:.1f}x (max |diff| {derr:.1e})"
+        f"C={args.contacts} B={big} {plat}: delta_task jax {big / t_dt:.0f} grasps/s, "
+        f"numpy loop {g_rdt:.0f} grasps/s, {big / t_dt / g_rdt:.1f}x (max |diff| {derr:.1e})"
     )
 
 

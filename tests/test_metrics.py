@@ -11,6 +11,8 @@ import pytest
 from scipy.spatial import ConvexHull, QhullError
 
 import mjxgrasp.metrics as M
+from mjxgrasp.metrics import hull
+from mjxgrasp.metrics.cones import torque_primitives
 
 # ---------------------------------------------------------------- numpy reference
 
@@ -215,6 +217,13 @@ def test_degenerate_sets_give_zero_or_qhull_value():
     )
     got = float(M.epsilon_torque(pd, nd, c, jnp.ones(4, bool)))
     assert abs(got - float(M.epsilon_torque(p, n, c, jnp.ones(3, bool)))) < 1e-6
+    # No facet at all: every torque is 0 (contacts at the com) or all lie on one line.
+    assert float(M.epsilon_torque(jnp.zeros((3, 3)), n, c, jnp.ones(3, bool))) == 0.0
+    line = jnp.asarray([[0, 0, 0.1], [0, 0, -0.1], [0, 0, 0.05]], jnp.float32)
+    assert float(M.epsilon_torque(line, n[jnp.array([1, 0, 1])], c, jnp.ones(3, bool))) == 0.0
+    for x in (jnp.zeros((6, 3)), jnp.ones((6, 3)), jnp.outer(jnp.arange(6.0), jnp.ones(3))):
+        eps, inside = hull.inradius(x, jnp.ones(6, bool))
+        assert float(eps) == 0.0 and not bool(inside)
 
 
 def test_two_contact_wrench_set_is_handled_not_failed():
@@ -224,12 +233,14 @@ def test_two_contact_wrench_set_is_handled_not_failed():
     n = jnp.asarray([[1.0, 0, 0], [-1.0, 0, 0]])
     p = jnp.asarray([[-0.05, 0, 0], [0.05, 0, 0]])
     m = jnp.ones(2, bool)
-    assert float(M.epsilon_wrench(p, n, jnp.zeros(3), m)) == 0.0
-    assert not bool(M.force_closure(p, n, jnp.zeros(3), m))
+    eps_w = jax.jit(M.epsilon_wrench)
+    closure = jax.jit(M.force_closure)
+    assert float(eps_w(p, n, jnp.zeros(3), m)) == 0.0
+    assert not bool(closure(p, n, jnp.zeros(3), m))
     assert abs(float(M.epsilon_force(n, m)) - 0.5) < 1e-6
     n3 = jnp.concatenate([n, jnp.asarray([[0.0, -1.0, 0]])])
     p3 = jnp.concatenate([p, jnp.asarray([[0.0, 0.05, 0.02]])])
-    assert bool(M.force_closure(p3, n3, jnp.zeros(3), jnp.ones(3, bool)))
+    assert bool(closure(p3, n3, jnp.zeros(3), jnp.ones(3, bool)))
 
 
 # ---------------------------------------------------------------- grasp matrix and delta
@@ -324,12 +335,13 @@ def test_gradients_finite_on_random_and_degenerate_inputs():
         "delta_cur": lambda p, n, f, m: M.delta_cur(f, n, m),
         "delta_task": lambda p, n, f, m: M.delta_task(f, p, n, jnp.asarray(com, jnp.float32), m, w),
     }
-    for p, n, m, f in cases:
-        p, n, f, m = f32(p, n, f, m)
-        for name, fn in fns.items():
-            grads = jax.jit(jax.grad(fn, argnums=(0, 1, 2)))(p, n, f, m)
-            for g in grads:
-                assert np.all(np.isfinite(np.asarray(g))), name
+    # One jit per function, all cases in one vmapped call (same shapes): few compilations.
+    p, n, m, f = (np.stack(x) for x in zip(*cases, strict=True))
+    p, n, f, m = f32(p, n, f, m)
+    for name, fn in fns.items():
+        grads = jax.jit(jax.vmap(jax.grad(fn, argnums=(0, 1, 2))))(p, n, f, m)
+        for g in grads:
+            assert np.all(np.isfinite(np.asarray(g))), name
 
 
 def test_gradient_of_eps_f_matches_finite_difference():
@@ -385,7 +397,77 @@ def test_bad_input_raises_with_argument_names():
 
 
 def test_subset_enumeration_covers_all_triples():
-    from mjxgrasp.metrics import hull
-
     assert len(hull.subsets(28, 3)) == 3276
     assert {tuple(r) for r in hull.subsets(6, 3)} == set(itertools.combinations(range(6), 3))
+
+
+# ---------------------------------------------------------------- cone method vs enumeration
+
+
+def enum_metrics(pos, nrm, com, mask, mu, m):
+    """eps_f, eps_tau by the reference enumeration of all point triples (hull.inradius)."""
+    e = M.friction_cone_edges(nrm, mu, m)
+    tau = torque_primitives(e, pos, com)
+    active = jnp.repeat(mask, m)
+    ok = jnp.sum(mask) >= 2
+    return tuple(jnp.where(ok, hull.inradius(x.reshape(-1, 3), active)[0], 0.0) for x in (e, tau))
+
+
+def degenerate_grasps(rng, c):
+    """Random grasps made degenerate: duplicates, contacts at the com (torque polygon = a point),
+    lever arm in the tangent plane (segment), all lever arms parallel (flat torque set), all
+    normals equal (origin outside), coplanar normals, and random masks."""
+    out = []
+    for kind in range(8):
+        pos, nrm, com, mask, _ = random_grasp(rng, c=c)
+        if kind == 0:
+            pos[1], nrm[1] = pos[0], nrm[0]
+            pos[2], nrm[2] = pos[0], nrm[0]
+        elif kind == 1:
+            pos[:2] = com
+        elif kind == 2:
+            t1, _ = ref_basis(nrm[0])
+            pos[0] = com + 0.05 * t1
+        elif kind == 3:
+            pos = com + np.linspace(-0.05, 0.05, c)[:, None] * np.array([0.3, -0.5, 0.8])
+        elif kind == 4:
+            nrm[:] = nrm[0]
+        elif kind == 5:
+            nrm[:, 2] = 0.0
+            nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        elif kind == 6:
+            mask[:] = True
+        out.append((pos, nrm, com, mask))
+    return out
+
+
+@pytest.mark.parametrize("x64", [False, True])
+def test_cone_method_matches_enumeration_and_qhull(x64):
+    # The default cone-structured method against the reference enumeration of all triples
+    # and Qhull: random and degenerate grasps, masks, origin outside, per-grasp mu in
+    # [0.2, 3], and edge counts 3, 4 (float32) and 4, 6 (float64).
+    rng = np.random.default_rng(8 if x64 else 9)
+    tol = 1e-9 if x64 else 1e-5
+    with jax.enable_x64(x64):
+        dt = jnp.float64 if x64 else jnp.float32
+        for m, c in [(4, 6), (6, 4)] if x64 else [(4, 6), (3, 5)]:
+            grasps = [random_grasp(rng, c=c)[:4] for _ in range(24)] + degenerate_grasps(rng, c)
+            mus = rng.uniform(0.2, 3.0, size=len(grasps))
+            pos, nrm, com, mask = (np.stack([g[i] for g in grasps]) for i in range(4))
+            args = [jnp.asarray(x, dt) for x in (pos, nrm, com, mus)] + [jnp.asarray(mask)]
+
+            def cone(p, n, cm, mu, k, m=m):
+                return M.epsilon_force(n, k, mu, m), M.epsilon_torque(p, n, cm, k, mu, m)
+
+            def enum(p, n, cm, mu, k, m=m):
+                return enum_metrics(p, n, cm, k, mu, m)
+
+            got = jax.jit(jax.vmap(cone))(*args)
+            want = jax.jit(jax.vmap(enum))(*args)
+            for g, w in zip(got, want, strict=True):
+                assert g.dtype == dt
+                np.testing.assert_allclose(np.asarray(g), np.asarray(w), atol=tol)
+            ref = np.array([ref_metrics(*g, mu=mu, m=m) for g, mu in zip(grasps, mus, strict=True)])
+            np.testing.assert_allclose(np.asarray(got[0]), ref[:, 0], atol=tol)
+            np.testing.assert_allclose(np.asarray(got[1]), ref[:, 1], atol=tol)
+            assert (ref > 0).any() and (ref == 0).any()

@@ -16,6 +16,22 @@ sampling); it agrees with Qhull's facet offsets to float rounding.
 
 The chosen subset and sign are picked under ``stop_gradient``; the returned value is then
 recomputed from the subset's own points, so gradients flow to the facet's points.
+:func:`inradius` enumerates all d-subsets (the reference; eps_w uses it).
+
+Cone method (:func:`cone_inradius`, eps_f and eps_tau). The points come as C polygons, contact
+l's m points being p_lj = a_l + cos(phi_j) b_l + sin(phi_j) c_l: a linear image of a regular
+m-gon, so convex with the points in cyclic order. Two savings, same exactness argument:
+- Support: u . p_lj = u.a_l + cos(phi_j) u.b_l + sin(phi_j) u.c_l, three dot products per contact
+  instead of m (for m = 4 the max over j is max(|u.b_l|, |u.c_l|)).
+- Candidates: a facet that contains two points of one polygon and is not the polygon's plane
+  meets the polygon in an edge (consecutive points; a diagonal would have polygon points on both
+  sides). So every facet is spanned by (i) a polygon's own three points, (ii) a polygon edge
+  (j, j+1) and a point of another contact, or (iii) one point each of three contacts: C +
+  C m (C-1) m + C(C,3) m^3 planes (2,919 for C = 7, m = 4, against C(28, 3) = 3,276) tested
+  against C polygons instead of C m points. Collapsed polygons (segments, points) keep a
+  consecutive pair of distinct points on the segment, so the argument holds there too.
+Masked contacts are replaced by a copy of the first active one, which leaves the point set
+unchanged and needs no masking in the inner loop.
 """
 
 from __future__ import annotations
@@ -142,6 +158,7 @@ def _chunk_best(points, active, subset_idx, scale):
     return val[best], best, plus[best]
 
 
+@functools.partial(jax.jit, static_argnames="chunk")
 def inradius(
     points: jax.Array, active: jax.Array, chunk: int | None = None
 ) -> tuple[jax.Array, jax.Array]:
@@ -171,7 +188,8 @@ def inradius(
         c = jnp.argmin(vals)
         val, plus = vals[c], pluses[c]
         row = jnp.asarray(idx_pad)[c, bests[c]]
-    inside = val > REL_TOL * scale
+    # inf: no facet at all (every point on one line or at one spot).
+    inside = (val > REL_TOL * scale) & (val < jnp.inf)
     # Differentiable recomputation from the facet's own points.
     fpts = points[row][None]
     n = hyperplane_normals(fpts)[0]
@@ -181,3 +199,140 @@ def inradius(
     dist = sgn * jnp.dot(n, fpts[0, 0]) / nn
     eps = jnp.where(inside, dist, 0.0)
     return eps, inside
+
+
+@functools.cache
+def _phases(m: int) -> tuple[np.ndarray, np.ndarray]:
+    phi = 2.0 * np.pi * np.arange(m) / m
+    c, s = np.cos(phi), np.sin(phi)
+    if m % 4 == 0:  # exact zeros and ones at the quarter turns
+        c[m // 4 :: m // 2] = 0.0
+        s[:: m // 2] = 0.0
+    return c, s
+
+
+def _cone_support(u, axes, m):
+    """Max and min over all cone points of u . p, for unit rows u = (ux, uy, uz) (any shape).
+
+    Contact l's points are a_l + cos(phi_j) b_l + sin(phi_j) c_l, so u . p_lj = u.a_l +
+    cos(phi_j) u.b_l + sin(phi_j) u.c_l: three dot products per contact instead of m. For m = 4
+    the extra term is +-u.b or +-u.c, whose max is max(|u.b|, |u.c|).
+    """
+    cphi, sphi = _phases(m)
+    hi = lo = None
+    for a, b, c in zip(*axes, strict=True):
+        ua = u[0] * a[0] + u[1] * a[1] + u[2] * a[2]
+        ub = u[0] * b[0] + u[1] * b[1] + u[2] * b[2]
+        uc = u[0] * c[0] + u[1] * c[1] + u[2] * c[2]
+        if m == 4:
+            top = jnp.maximum(jnp.abs(ub), jnp.abs(uc))
+            bottom = -top
+        else:
+            ts = [cphi[j] * ub + sphi[j] * uc for j in range(m)]
+            top = functools.reduce(jnp.maximum, ts)
+            bottom = -top if m % 2 == 0 else functools.reduce(jnp.minimum, ts)
+        h, l_ = ua + top, ua + bottom
+        hi = h if hi is None else jnp.maximum(hi, h)
+        lo = l_ if lo is None else jnp.minimum(lo, l_)
+    return hi, lo
+
+
+def _plane_group(p1, p2, p3, axes, m, scale):
+    """Smallest facet offset over the planes through the points p1[t], p2[t], p3[t].
+
+    p1, p2, p3: (x, y, z) component arrays of one flat shape (T,), so the whole evaluation is
+    one fused loop over T. Returns the min over both sides of the planes whose own points attain
+    the support (a facet, up to REL_TOL), inf if none. The value is the support h(u) (an upper
+    bound for every direction); its gradient is that of the plane's own offset, i.e. of the
+    facet's points.
+    """
+    e1 = [b - a for a, b in zip(p1, p2, strict=True)]
+    e2 = [c - a for a, c in zip(p1, p3, strict=True)]
+    n = [
+        e1[1] * e2[2] - e1[2] * e2[1],
+        e1[2] * e2[0] - e1[0] * e2[2],
+        e1[0] * e2[1] - e1[1] * e2[0],
+    ]
+    nsq = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
+    ok = nsq > (1e-12 * scale**2) ** 2
+    inv = jax.lax.rsqrt(jnp.where(ok, nsq, 1.0))
+    own = (n[0] * p1[0] + n[1] * p1[1] + n[2] * p1[2]) * inv
+    u = [jax.lax.stop_gradient(x * inv) for x in n]
+    hi, lo = _cone_support(u, axes, m)
+    own_sg = jax.lax.stop_gradient(own)
+    tol = REL_TOL * scale
+    d_own = own - own_sg  # 0 in value; carries the facet's gradient
+    v_hi = jnp.where(ok & (own_sg >= hi - tol), hi + d_own, jnp.inf)
+    v_lo = jnp.where(ok & (own_sg <= lo + tol), -lo - d_own, jnp.inf)
+    return _min_all(jnp.minimum(v_hi, v_lo))
+
+
+def _min_all(v):
+    """min of a flat array as v[argmin]: XLA CPU then keeps the producer in fewer loops than
+    for a plain min reduction (measured ~10-20% faster), and the gradient goes to one entry."""
+    return v[jnp.argmin(v)]
+
+
+def _flat(x, shape):
+    return jnp.broadcast_to(x, shape).reshape(-1)
+
+
+@functools.partial(jax.jit, static_argnames="num_edges")
+def cone_inradius(
+    apex: jax.Array, b: jax.Array, c: jax.Array, mask: jax.Array, num_edges: int
+) -> tuple[jax.Array, jax.Array]:
+    """Exact origin in-radius of the hull of C polygonal cone sections in 3-D.
+
+    Contact l (of C, selected by ``mask``) has the m = num_edges points
+    p_lj = apex_l + cos(phi_j) b_l + sin(phi_j) c_l, phi_j = 2 pi j / m; apex, b, c: (C, 3).
+    Same result as :func:`inradius` on the C m points, from a smaller candidate set and a
+    cheaper support (see module docstring). Returns (eps, inside).
+    """
+    n_c = apex.shape[0]
+    m = num_edges
+    cphi, sphi = (jnp.asarray(x, apex.dtype) for x in _phases(m))
+    # A masked contact becomes a copy of the first active one: the point set is unchanged.
+    first = jnp.argmax(mask)
+    apex, b, c = (jnp.where(mask[:, None], x, x[first]) for x in (apex, b, c))
+    pts = apex[:, None] + cphi[:, None] * b[:, None] + sphi[:, None] * c[:, None]  # (C, m, 3)
+    scale = _scale(pts.reshape(-1, 3), jnp.ones(n_c * m, bool))
+    axes = [
+        [[x[i][k] for k in range(3)] for i in range(n_c)]
+        for x in jax.lax.stop_gradient((apex, b, c))
+    ]
+    # Component arrays (C, m): every candidate set below is a flat broadcast of these.
+    xs = [pts[..., k] for k in range(3)]
+    nx = [jnp.roll(x, -1, axis=1) for x in xs]
+    # Each polygon's own plane (vertices 0, 1, 2), then edge (j, j+1) of contact l with every
+    # point of every other contact.
+    val = _plane_group(
+        [x[:, 0] for x in xs], [x[:, 1] for x in xs], [x[:, 2] for x in xs], axes, m, scale
+    )
+    if n_c >= 2:
+        others = np.array([[k for k in range(n_c) if k != i] for i in range(n_c)])
+        shape = (n_c, m, n_c - 1, m)
+        v2 = _plane_group(
+            [_flat(x[:, :, None, None], shape) for x in xs],
+            [_flat(x[:, :, None, None], shape) for x in nx],
+            [_flat(x[others][:, None], shape) for x in xs],
+            axes,
+            m,
+            scale,
+        )
+        val = jnp.minimum(val, v2)
+    if n_c >= 3:
+        t = subsets(n_c, 3)
+        shape = (t.shape[0], m, m, m)
+        q = [[x[t[:, i]] for x in xs] for i in range(3)]  # 3 x (x, y, z) x (T, m)
+        v3 = _plane_group(
+            [_flat(x[:, :, None, None], shape) for x in q[0]],
+            [_flat(x[:, None, :, None], shape) for x in q[1]],
+            [_flat(x[:, None, None, :], shape) for x in q[2]],
+            axes,
+            m,
+            scale,
+        )
+        val = jnp.minimum(val, v3)
+    # inf: no facet at all (every point on one line or at one spot).
+    inside = (val > REL_TOL * scale) & (val < jnp.inf)
+    return jnp.where(inside, val, 0.0), inside

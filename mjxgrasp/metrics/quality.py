@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 
 from mjxgrasp.metrics import _checks, hull
-from mjxgrasp.metrics.cones import _edges, torque_primitives
+from mjxgrasp.metrics.cones import _edges, tangent_basis, torque_primitives
 
 # 6-D subsets per lax.map chunk in eps_w (bounds memory; C(28, 6) = 376,740 subsets).
 WRENCH_CHUNK = 8192
@@ -28,8 +28,7 @@ def epsilon_force(normals, mask, mu: float = 1.0, num_edges: int = 4) -> jax.Arr
     m = _checks.check_num_edges(num_edges)
     normals = _checks.as_float(normals, "normals", (c, 3))
     mask = _checks.as_mask(mask, c)
-    pts = _edges(normals, mu, m).reshape(-1, 3)
-    return _ball(pts, _points_mask(mask, m), mask)
+    return _cone_ball(_cone_axes(normals, mu), mask, m)
 
 
 def epsilon_torque(positions, normals, com, mask, mu: float = 1.0, num_edges: int = 4):
@@ -44,12 +43,20 @@ def epsilon_torque(positions, normals, com, mask, mu: float = 1.0, num_edges: in
     normals = _checks.as_float(normals, "normals", (c, 3))
     com = _checks.as_float(com, "com", (3,))
     mask = _checks.as_mask(mask, c)
-    pts = torque_primitives(_edges(normals, mu, m), positions, com).reshape(-1, 3)
-    return _ball(pts, _points_mask(mask, m), mask)
+    r = positions - com[None, :]
+    axes = tuple(jnp.cross(r, x) for x in _cone_axes(normals, mu))
+    return _cone_ball(axes, mask, m)
 
 
-def _ball(pts, active, mask):
-    eps, _ = hull.inradius(pts, active)
+def _cone_axes(normals, mu):
+    """(cos(b) n, sin(b) t1, sin(b) t2): edge j is axes[0] + cos(phi_j) axes[1] + sin(phi_j) axes[2]."""
+    t1, t2 = tangent_basis(normals)
+    beta = jnp.arctan(jnp.asarray(mu, normals.dtype))
+    return jnp.cos(beta) * normals, jnp.sin(beta) * t1, jnp.sin(beta) * t2
+
+
+def _cone_ball(axes, mask, m):
+    eps, _ = hull.cone_inradius(*axes, mask, m)
     return jnp.where(jnp.sum(mask) >= 2, eps, 0.0)
 
 
