@@ -268,8 +268,8 @@ def _plane_group(p1, p2, p3, axes, m, scale):
 
 
 def _min_all(v):
-    """min of a flat array as v[argmin]: XLA CPU then keeps the producer in fewer loops than
-    for a plain min reduction (measured ~10-20% faster), and the gradient goes to one entry."""
+    """min of a flat array as v[argmin] (the gradient goes to one entry; on XLA CPU as fast as
+    or slightly faster than a plain min reduction, which splits the producer into two loops)."""
     return v[jnp.argmin(v)]
 
 
