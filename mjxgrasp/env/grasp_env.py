@@ -65,8 +65,8 @@ class EnvConfig:
     max_proximal_angle: float = 3.0  # early end during refine
     # reward: metrics sampled at `chunks_per_step` evenly spaced points of each policy step, the reward
     # is the mean of the last `reward_chunks` (the public code sampled the last ~70 % of each step)
-    chunks_per_step: int = 4
-    reward_chunks: int = 3
+    chunks_per_step: int = 3
+    reward_chunks: int = 2
     mu: float = 1.0
     num_cone_edges: int = 4
     # initialisation stage

@@ -215,6 +215,9 @@ class Group:
     seeds: np.ndarray
 
 
+_ENGINES: dict[str, tuple[list, dict]] = {}
+
+
 class Study:
     """Builds the groups, runs chunks, writes logs and checkpoints (see module docstring)."""
 
@@ -224,27 +227,37 @@ class Study:
         train_config = config.train_config()
         self.num_iters = train_config.num_iters
         self.steps_per_iter = train_config.steps_per_iter
-        seeds = np.arange(config.first_seed, config.first_seed + config.seeds)
-        self.groups = []
-        for framework in config.frameworks:
-            env = GraspRefineEnv(config.env_config(framework))
-            self.groups.append(Group(framework, env, make_train(env, train_config), seeds))
-        self._compiled: dict[int, Any] = {}
+        # drivers of the same configuration share envs and compiled chunks (a resume in the same
+        # process, the tests) instead of compiling again
+        engine = _ENGINES.get(config.fingerprint())
+        if engine is None:
+            seeds = np.arange(config.first_seed, config.first_seed + config.seeds)
+            groups = []
+            for framework in config.frameworks:
+                env = GraspRefineEnv(config.env_config(framework))
+                groups.append(Group(framework, env, make_train(env, train_config), seeds))
+            engine = _ENGINES[config.fingerprint()] = (groups, {})
+        self.groups, self._compiled = engine
 
     # state ------------------------------------------------------------------------------------
     def init_states(self) -> tuple:
         """Fresh training states: the same seed keys in every framework (paired comparisons)."""
+        if "init" not in self._compiled:
+            self._compiled["init"] = jax.jit(
+                lambda keys: tuple(jax.vmap(g.trainer.init)(keys) for g in self.groups)
+            )
         keys = jax.vmap(jax.random.key)(jnp.asarray(self.groups[0].seeds, jnp.uint32))
-        return tuple(jax.jit(jax.vmap(g.trainer.init))(keys) for g in self.groups)
+        return self._compiled["init"](keys)
 
     def chunk_fn(self, n_iters: int):
         if n_iters not in self._compiled:
 
             def run(states):
-                return tuple(
+                outs = [
                     jax.vmap(lambda s, g=g: g.trainer.run_chunk(s, n_iters))(state)
                     for g, state in zip(self.groups, states, strict=True)
-                )
+                ]
+                return tuple(o[0] for o in outs), tuple(o[1] for o in outs)
 
             # not donated: on Ctrl-C the last completed state must still be there to save
             self._compiled[n_iters] = jax.jit(run)

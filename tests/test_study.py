@@ -1,0 +1,148 @@
+"""The study driver: framework names, CLI errors, checkpoints, and resume to the same result."""
+
+import dataclasses
+import os
+
+import jax
+import numpy as np
+import pytest
+
+from mjxgrasp.agent.sac import SACConfig
+from mjxgrasp.train import cli
+from mjxgrasp.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from mjxgrasp.train.frameworks import FRAMEWORKS, parse_frameworks
+from mjxgrasp.train.study import Study, StudyConfig, config_from_dict, load_config_file, run_study
+
+
+def test_framework_names_and_groups():
+    assert parse_frameworks("all") == tuple(FRAMEWORKS) and len(FRAMEWORKS) == 7
+    assert parse_frameworks("rewards") == ("epsdelta-full", "delta-full", "eps-full", "binary-full")
+    assert parse_frameworks("contacts") == (
+        "epsdelta-full",
+        "epsdelta-normal",
+        "epsdelta-binary",
+        "epsdelta-none",
+    )
+    assert parse_frameworks("epsdelta-none, rewards") == (
+        "epsdelta-full",
+        "delta-full",
+        "eps-full",
+        "binary-full",
+        "epsdelta-none",
+    )
+    with pytest.raises(ValueError, match=r"unknown framework 'eps-tactile'.*epsdelta-full.*groups"):
+        parse_frameworks("eps-tactile")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--frameworks", "nope"], "unknown framework 'nope'"),
+        (["--seeds", "0"], "seeds must be an integer >= 1"),
+        (["--config", "missing.toml"], "config file not found"),
+        (["--preset", "huge"], "invalid choice"),
+    ],
+)
+def test_cli_rejects_bad_arguments_with_what_is_valid(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_config_files_are_validated(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("seeds = 3\n[sac]\nlearning_rat = 0.1\n")
+    with pytest.raises(
+        ValueError, match=r"unknown key 'learning_rat' in \[sac\]; valid: learning_rate"
+    ):
+        load_config_file(str(bad))
+    broken = tmp_path / "broken.toml"
+    broken.write_text("seeds = \n")
+    with pytest.raises(ValueError, match="not valid TOML"):
+        load_config_file(str(broken))
+    good = tmp_path / "good.toml"
+    good.write_text('frameworks = "contacts"\nseeds = 3\n[env]\ncontact_squeeze = 0.1\n')
+    config = load_config_file(str(good))
+    assert config.seeds == 3 and config.env.contact_squeeze == 0.1 and len(config.frameworks) == 4
+    # the repository's documented study config is the default configuration
+    repo = os.path.join(os.path.dirname(__file__), "..", "configs", "study.toml")
+    assert load_config_file(repo).fingerprint() == StudyConfig().fingerprint()
+
+
+def test_checkpoints_round_trip_atomically_and_reject_other_structures(tmp_path):
+    tree = {"w": np.arange(6.0).reshape(2, 3), "key": jax.random.split(jax.random.key(3), 2)}
+    path = tmp_path / "ck.npz"
+    save_checkpoint(path, tree, {"iterations_done": 4})
+    assert sorted(os.listdir(tmp_path)) == ["ck.npz"]  # no temporary file left behind
+    loaded, meta = load_checkpoint(path, tree)
+    assert meta == {"iterations_done": 4}
+    np.testing.assert_array_equal(np.asarray(loaded["w"]), tree["w"])
+    np.testing.assert_array_equal(
+        np.asarray(jax.random.key_data(loaded["key"])), np.asarray(jax.random.key_data(tree["key"]))
+    )
+    with pytest.raises(CheckpointError, match="shape"):
+        load_checkpoint(path, {"w": np.zeros(3), "key": tree["key"]})
+    with pytest.raises(CheckpointError, match="not found"):
+        load_checkpoint(tmp_path / "none.npz", tree)
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(CheckpointError, match="unreadable"):
+        load_checkpoint(tmp_path / "junk.npz", tree)
+
+
+TINY = config_from_dict(
+    {
+        "frameworks": "epsdelta-none",
+        "seeds": 2,
+        "steps": 64,
+        "learning_starts": 32,
+        "chunk_iters": 1,
+        "checkpoint_every": 1,
+        "physics": "c",
+    }
+)
+TINY = dataclasses.replace(TINY, sac=SACConfig(gradient_steps=4))
+
+
+def _leaves(tree):
+    return [
+        np.asarray(jax.random.key_data(x))
+        if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
+        else np.asarray(x)
+        for x in jax.tree_util.tree_leaves(tree)
+    ]
+
+
+def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
+    straight = run_study(TINY, str(tmp_path / "straight"), progress=False)
+    assert straight["iterations"] == 2
+    reference = Study(TINY, str(tmp_path / "straight"))
+    final, done = reference.restore()
+    assert done == 2
+    # the two seeds of one framework are different models
+    actor = final[0].learner.actor
+    first = jax.tree_util.tree_leaves(actor)[0]
+    assert not np.allclose(np.asarray(first[0]), np.asarray(first[1]))
+
+    # the same run, stopped after one chunk (its checkpoint) and resumed by a fresh driver
+    interrupted = Study(TINY, str(tmp_path / "resumed"))
+    states = interrupted.init_states()
+    states, logs = interrupted.chunk_fn(1)(states)
+    interrupted.write_logs(logs, 0, 1)
+    interrupted.save(states, 1)
+    resumed = run_study(TINY, str(tmp_path / "resumed"), resume=True, progress=False)
+    assert resumed["iterations"] == 2
+    again, _ = Study(TINY, str(tmp_path / "resumed")).restore()
+    for a, b in zip(_leaves(final), _leaves(again), strict=True):
+        np.testing.assert_array_equal(a, b)
+    for seed in (0, 1):
+        name = f"logs/epsdelta-none/seed_{seed:03d}.csv"
+        assert (tmp_path / "straight" / name).read_text() == (
+            tmp_path / "resumed" / name
+        ).read_text()
+    # a second fresh run into the same folder is refused; resuming with other settings is refused
+    with pytest.raises(FileExistsError, match="--resume"):
+        run_study(TINY, str(tmp_path / "resumed"), progress=False)
+    other = dataclasses.replace(TINY, seeds=3)
+    with pytest.raises(CheckpointError, match="another configuration"):
+        Study(other, str(tmp_path / "resumed")).restore()
