@@ -158,6 +158,9 @@ METRIC_NAMES: tuple[str, ...] = (
 )
 
 
+_METRIC_KEYS = ("eps_force", "eps_torque", "delta_cur", "delta_task")
+
+
 def _grasp_metrics(readout, obj_mass, mu: float, num_edges: int) -> dict[str, jax.Array]:
     """eps_f, eps_tau, delta_cur, delta_task of each env from its contact readout (world frame)."""
     com = readout.obj_pos
@@ -480,7 +483,13 @@ class GraspRefineEnv:
             ctrl = start_command.at[:, 2].add(lifting * lift_per_step * fraction)
             data = phys.step(data, ctrl, self.substeps_per_chunk)
             readout = phys.sense(data)
-            values = _grasp_metrics(readout, mass, cfg.mu, cfg.num_cone_edges)
+            # only the samples the reward averages are computed (eps is the costly part); k is the
+            # scan's own counter, unbatched even under an outer vmap, so the cond really skips
+            values = jax.lax.cond(
+                k >= cfg.chunks_per_step - cfg.reward_chunks,
+                lambda: _grasp_metrics(readout, mass, cfg.mu, cfg.num_cone_edges),
+                lambda: {name: jnp.zeros(self.num_envs) for name in _METRIC_KEYS},
+            )
             return data, values
 
         data, samples = jax.lax.scan(
