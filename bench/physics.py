@@ -103,22 +103,7 @@ def bench_raw_batch(ph, st, nsteps: int) -> float:
 def per_env_models(ph, st) -> list[mujoco.MjModel]:
     t = int(ph.present[0])
     fields = {k: np.asarray(v, np.float64) for k, v in ph.object_fields(st.obj).items()}
-    g, b, dof = ph.obj_geom[t], ph.obj_body, ph.obj_dof
-    models = []
-    for i in range(ph.batch_size):
-        m = _copy_model(ph.models[t])
-        m.geom_size[g] = fields["geom_size"][i]
-        m.geom_rbound[g] = fields["geom_rbound"][i]
-        m.body_mass[b] = fields["body_mass"][i]
-        m.body_inertia[b] = fields["body_inertia"][i]
-        m.body_invweight0[b] = fields["body_invweight0"][i]
-        m.dof_invweight0[dof : dof + 6] = fields["dof_invweight0"][i]
-        models.append(m)
-    return models
-
-
-def _copy_model(m: mujoco.MjModel) -> mujoco.MjModel:
-    return copy.deepcopy(m)
+    return [_with_object(ph.models[t], ph, t, fields, i) for i in range(ph.batch_size)]
 
 
 def bench_raw_rollout(ph, st, models, nsteps: int) -> float:
@@ -247,6 +232,9 @@ def _with_object(m, ph, t, fields, i):
     m.body_inertia[b] = fields["body_inertia"][i]
     m.body_invweight0[b] = fields["body_invweight0"][i]
     m.dof_invweight0[dof : dof + 6] = fields["dof_invweight0"][i]
+    # the object's aabb as the c back-end writes it (Batch.expand'ed geom_aabb)
+    ph._write_objects(t, fields)
+    m.geom_aabb[g] = ph.expanded[t]["geom_aabb"][i, g]
     return m
 
 
