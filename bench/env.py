@@ -10,6 +10,7 @@ env), the metric share (eps_f, eps_tau, delta_cur, delta_task on recorded readou
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import jax
@@ -36,9 +37,13 @@ def bench(physics: str, batch: int, steps: int) -> str:
 
     @jax.jit
     def episode(state):
-        return jax.lax.scan(lambda s, a: (env.step(s, a), None), state, actions)[0]
+        def one(s, a):
+            s = env.step(s, a)
+            return s, s.data.readout
 
-    t_env, _ = timed(episode, state)
+        return jax.lax.scan(one, state, actions)
+
+    t_env, (_, readouts) = timed(episode, state)
     phys = env.physics
     n_chunk = env.substeps_per_chunk
     chunks = env.config.chunks_per_step
@@ -53,18 +58,28 @@ def bench(physics: str, batch: int, steps: int) -> str:
         return jax.lax.scan(one, data, None, length=steps)[0]
 
     t_phys, _ = timed(physics_only, state.data)
-    readout = state.data.readout
     mass = jnp.full((batch,), 0.25)
+    samples = env.config.reward_chunks  # metric evaluations per policy step
 
     @jax.jit
-    def metrics_only(readout):
-        def one(carry, _):
-            values = _grasp_metrics(readout, mass + carry, 1.0, 4)
-            return carry + 1e-6 * values["eps_force"].mean(), None
+    def metrics_only(readouts):
+        # the readouts recorded along the episode, each evaluated `samples` times
+        def one(total, readout):
+            for _ in range(samples):
+                # a data dependence on the previous sample keeps XLA from merging the evaluations
+                tiny = 1e-9 * jnp.tanh(total)
+                moved = dataclasses.replace(
+                    readout,
+                    normal_world=readout.normal_world * (1.0 + tiny),
+                    pos_world=readout.pos_world + tiny,
+                )
+                values = _grasp_metrics(moved, mass, 1.0, 4)
+                total = total + sum(v.mean() for v in values.values())
+            return total, None
 
-        return jax.lax.scan(one, 0.0, None, length=steps * chunks)[0]
+        return jax.lax.scan(one, jnp.zeros(()), readouts)[0]
 
-    t_metrics, _ = timed(metrics_only, readout)
+    t_metrics, _ = timed(metrics_only, readouts)
     substeps = steps * chunks * n_chunk
     return (
         f"physics={physics} B={batch} env_policy_steps/s={steps * batch / t_env:.0f} "
@@ -72,7 +87,7 @@ def bench(physics: str, batch: int, steps: int) -> str:
         f"physics_only_steps/s={substeps * batch / t_phys:.0f} "
         f"share_physics={t_phys / t_env:.2f} share_metrics={t_metrics / t_env:.2f} "
         f"share_rest={max(0.0, 1 - (t_phys + t_metrics) / t_env):.2f} "
-        f"metric_grasps/s={steps * chunks * batch / t_metrics:.0f}"
+        f"metric_grasps/s={steps * samples * batch / t_metrics:.0f}"
     )
 
 
