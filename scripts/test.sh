@@ -5,4 +5,6 @@ cd "$(dirname "$0")/.."
 export MUJOCO_GL="${MUJOCO_GL:-osmesa}" PYOPENGL_PLATFORM="${PYOPENGL_PLATFORM:-osmesa}"
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
-.venv/bin/python -m pytest "$@"
+# two workers, one test file each at a time: module fixtures (compiled envs) stay shared, and the
+# compile-bound MJX files run beside the rest
+.venv/bin/python -m pytest -n 2 --dist loadfile "$@"

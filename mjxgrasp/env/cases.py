@@ -44,6 +44,9 @@ CSV_COLUMNS: tuple[str, ...] = (
 )
 
 
+WRIST_COLUMNS: tuple[str, ...] = CSV_COLUMNS[3:9]
+
+
 @dataclasses.dataclass(frozen=True)
 class SamplingRanges:
     """Uniform training ranges of thesis table 4.3 and section 4.2.2 (lengths in m, angles in rad)."""
@@ -322,19 +325,7 @@ def load_cases(path: str | os.PathLike) -> GraspCase:
             dims.append([values[f"dimension_{i}"] for i in (1, 2, 3)])
             mass.append(values["mass"])
             scale.append(values["inertia_scaling_factor"])
-            error.append(
-                [
-                    values[c]
-                    for c in (
-                        "wrist_x",
-                        "wrist_y",
-                        "wrist_z",
-                        "wrist_roll",
-                        "wrist_pitch",
-                        "wrist_yaw",
-                    )
-                ]
-            )
+            error.append([values[c] for c in WRIST_COLUMNS])
             trans.append(values["trans_l2_error"])
             rot.append(values["rot_l2_error"])
     if not types:

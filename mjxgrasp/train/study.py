@@ -26,7 +26,7 @@ import numpy as np
 
 from mjxgrasp.agent.sac import SACConfig
 from mjxgrasp.env.frameworks import RewardConfig
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.env.grasp_env import METRIC_NAMES, EnvConfig, GraspRefineEnv
 from mjxgrasp.scene.mjcf import SceneConfig
 from mjxgrasp.train.checkpoint import CheckpointError, load_checkpoint, load_meta, save_checkpoint
 from mjxgrasp.train.frameworks import FRAMEWORKS, parse_frameworks
@@ -35,19 +35,7 @@ from mjxgrasp.train.loop import TrainConfig, episode_table, make_train
 CHECKPOINT = "checkpoint.npz"
 TRAIN_KEYS = ("learning_starts", "train_freq", "reset_pool", "buffer_size")
 # env metrics copied into the per-episode logs (their values at the episode's last step)
-LOGGED_METRICS = (
-    "sustained_lifting",
-    "sustained_holding",
-    "failed",
-    "eps_force",
-    "eps_torque",
-    "delta_cur",
-    "delta_task",
-    "num_contacts",
-    "contact_force_sum",
-    "object_shift",
-    "stage",
-)
+LOGGED_METRICS = tuple(name for name in METRIC_NAMES if not name.startswith("reward_"))
 
 
 @dataclasses.dataclass(frozen=True)
