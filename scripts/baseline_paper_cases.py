@@ -12,12 +12,16 @@ import os
 import sys
 import time
 
-import jax
-import jax.numpy as jnp
-import numpy as np
+# offscreen GL must be chosen before mujoco is first imported (the env imports it)
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
-from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from mjxgrasp.env import cases as case_lib  # noqa: E402
+from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv  # noqa: E402
 
 
 def main(path: str, out: str) -> None:
