@@ -1,0 +1,105 @@
+"""End-to-end training throughput and the projected wall time of the full study.
+
+Runs the real study driver's jitted chunk (env steps, buffer writes, SAC updates) for M vmapped
+models of one framework, and beside it the env steps alone and the SAC updates alone for the same
+M models, all in one run. Prints one line per M: environment steps/s of training, the env and
+learner shares, and the projection for 280 models x 25,024 steps (the thesis's study). Usage:
+
+    .venv/bin/python bench/train.py --models 4 28 --iters 2 --physics c
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+
+from mjxgrasp.agent.sac import update
+from mjxgrasp.train.study import Study, config_from_dict
+
+STUDY_MODELS, STUDY_STEPS = 280, 25_024
+
+
+def measure(models: int, iters: int, physics: str, framework: str) -> str:
+    config = config_from_dict(
+        {
+            "frameworks": framework,
+            "seeds": models,
+            "steps": 32 * (iters + 4),
+            "learning_starts": 32,
+            "physics": physics,
+        }
+    )
+    study = Study(config, "/tmp/bench_train_unused")
+    states = study.init_states()
+    chunk = study.chunk_fn(iters)
+    states, _ = chunk(states)  # compile + learning starts
+    jax.block_until_ready(states)
+    start = time.perf_counter()
+    states, _ = chunk(states)
+    jax.block_until_ready(states)
+    t_train = time.perf_counter() - start
+
+    group = study.groups[0]
+    env = group.env
+    steps = iters * config.train_freq
+
+    @jax.jit
+    def env_only(env_state):
+        actions = jnp.zeros((models,) + (env.num_envs, env.action_size))
+
+        def one(s, _):
+            return jax.vmap(env.step)(s, actions), None
+
+        return jax.lax.scan(one, env_state, None, length=steps)[0]
+
+    env_state = states[0].env_state
+    jax.block_until_ready(env_only(env_state))
+    start = time.perf_counter()
+    jax.block_until_ready(env_only(env_state))
+    t_env = time.perf_counter() - start
+
+    sac = config.sac
+
+    @jax.jit
+    def learner_only(learner, buffer, keys):
+        def one(carry, k):
+            new, _ = jax.vmap(lambda ls, bs, ks: update(ls, bs, ks, sac))(carry, buffer, k)
+            return new, None
+
+        return jax.lax.scan(one, learner, keys)[0]
+
+    keys = jax.random.split(jax.random.key(0), iters * models).reshape(iters, models)
+    learner, buffer = states[0].learner, states[0].buffer
+    jax.block_until_ready(learner_only(learner, buffer, keys))
+    start = time.perf_counter()
+    jax.block_until_ready(learner_only(learner, buffer, keys))
+    t_learn = time.perf_counter() - start
+
+    env_steps = steps * models
+    rate = env_steps / t_train
+    projected_h = STUDY_MODELS * STUDY_STEPS / rate / 3600.0
+    return (
+        f"framework={framework} physics={physics} models={models} "
+        f"train_env_steps/s={rate:.0f} model_updates/s={iters * sac.gradient_steps * models / t_train:.0f} "
+        f"share_env={t_env / t_train:.2f} share_learner={t_learn / t_train:.2f} "
+        f"projected_full_study_h={projected_h:.1f} (280 x 25,024 steps, linear in models)"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--models", nargs="+", type=int, default=[4, 28])
+    parser.add_argument("--iters", type=int, default=2, help="iterations (32 steps) timed")
+    parser.add_argument("--physics", default="c", choices=("c", "mjx"))
+    parser.add_argument("--framework", default="epsdelta-full")
+    args = parser.parse_args()
+    print(f"# jax {jax.__version__} on {jax.devices()[0].platform} x {jax.device_count()}")
+    for models in args.models:
+        print(measure(models, args.iters, args.physics, args.framework), flush=True)
+
+
+if __name__ == "__main__":
+    main()
