@@ -146,3 +146,34 @@ def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
     other = dataclasses.replace(TINY, seeds=3)
     with pytest.raises(CheckpointError, match="another configuration"):
         Study(other, str(tmp_path / "resumed")).restore()
+
+
+SHARDED_RUN = """
+import jax, numpy as np
+from test_study import TINY
+from mjxgrasp.train.study import Study
+study = Study(TINY, "unused")
+states = study.init_states()
+assert jax.device_count() == 2, jax.devices()
+assert len(jax.tree_util.tree_leaves(states)[0].sharding.device_set) == 2
+states, _ = study.chunk_fn(1)(states)
+np.savez("out.npz", *[np.asarray(x) for x in jax.tree_util.tree_leaves(states[0].learner)])
+"""
+
+
+def test_models_sharded_over_two_devices_give_the_same_result(tmp_path):
+    """The model axis sharded over 2 (forced host) devices trains exactly as on one device."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    env["PYTHONPATH"] = os.pathsep.join([os.path.dirname(__file__), env.get("PYTHONPATH", "")])
+    subprocess.run(
+        [sys.executable, "-c", SHARDED_RUN], cwd=tmp_path, env=env, check=True, timeout=900
+    )
+    study = Study(TINY, str(tmp_path / "single"))
+    states, _ = study.chunk_fn(1)(study.init_states())
+    single = jax.tree_util.tree_leaves(states[0].learner)
+    with np.load(tmp_path / "out.npz") as sharded:
+        for i, leaf in enumerate(single):
+            np.testing.assert_allclose(np.asarray(leaf), sharded[f"arr_{i}"], rtol=1e-6, atol=1e-7)

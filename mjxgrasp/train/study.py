@@ -235,7 +235,22 @@ class Study:
                 lambda keys: tuple(jax.vmap(g.trainer.init)(keys) for g in self.groups)
             )
         keys = jax.vmap(jax.random.key)(jnp.asarray(self.groups[0].seeds, jnp.uint32))
-        return self._compiled["init"](keys)
+        return self.place(self._compiled["init"](keys))
+
+    def place(self, states: tuple) -> tuple:
+        """Shard the model axis (every leaf's leading axis) over all visible devices.
+
+        With one device, or a seed count the device count does not divide, the states stay as
+        they are. Multi-host: call `jax.distributed.initialize()` first; `jax.devices()` then
+        spans every host and the same mesh shards the models across them. The MuJoCo C callback
+        runs on one device (XLA places host callbacks there), so sharding pays off on MJX.
+        """
+        devices = jax.devices()
+        if len(devices) < 2 or self.config.seeds % len(devices):
+            return states
+        mesh = jax.sharding.Mesh(np.array(devices), ("models",))
+        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("models"))
+        return jax.tree_util.tree_map(lambda x: jax.device_put(x, sharding), states)
 
     def chunk_fn(self, n_iters: int):
         if n_iters not in self._compiled:
@@ -293,7 +308,7 @@ class Study:
         tree, meta = load_checkpoint(path, template)
         done = int(meta["iterations_done"])
         self._truncate_logs(done * self.steps_per_iter * self.config.envs_per_model)
-        return tuple(tree[g.framework] for g in self.groups), done
+        return self.place(tuple(tree[g.framework] for g in self.groups)), done
 
     def _truncate_logs(self, env_steps: int) -> None:
         """Drop log rows written after the checkpoint (they will be produced again)."""
