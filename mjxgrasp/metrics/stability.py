@@ -97,14 +97,20 @@ def task_forces(forces, positions, normals, com, mask, task_wrenches) -> jax.Arr
     lambda = pinv(G) w (SVD pseudoinverse, thesis eq 4.34), f_add_i = R_i lambda_i; each task
     wrench separately, the measured forces untouched.
     """
+    return _task_forces(*_task_arguments(forces, positions, normals, com, mask, task_wrenches))
+
+
+def _task_arguments(forces, positions, normals, com, mask, task_wrenches):
+    """The task-force arguments checked for shape and cast to the float dtype."""
     c = _checks.contacts_of(forces, "forces")
-    forces = _checks.as_float(forces, "forces", (c, 3))
-    positions = _checks.as_float(positions, "positions", (c, 3))
-    normals = _checks.as_float(normals, "normals", (c, 3))
-    com = _checks.as_float(com, "com", (3,))
-    mask = _checks.as_mask(mask, c)
-    task_wrenches = _checks.as_float(task_wrenches, "task_wrenches", (None, 6))
-    return _task_forces(forces, positions, normals, com, mask, task_wrenches)
+    return (
+        _checks.as_float(forces, "forces", (c, 3)),
+        _checks.as_float(positions, "positions", (c, 3)),
+        _checks.as_float(normals, "normals", (c, 3)),
+        _checks.as_float(com, "com", (3,)),
+        _checks.as_mask(mask, c),
+        _checks.as_float(task_wrenches, "task_wrenches", (None, 6)),
+    )
 
 
 def _task_forces(forces, positions, normals, com, mask, task_wrenches):
@@ -125,14 +131,10 @@ def delta_task(forces, positions, normals, com, mask, task_wrenches, mu: float =
     it as (0, 0, -f_g, 0, 0, 0) with f_g the gravity force vector's z component). Frames as in
     :func:`grasp_matrix`; forces are applied by the hand to the object. 0 with no contact.
     """
-    c = _checks.contacts_of(forces, "forces")
     _checks.check_mu(mu)
-    forces = _checks.as_float(forces, "forces", (c, 3))
-    positions = _checks.as_float(positions, "positions", (c, 3))
-    normals = _checks.as_float(normals, "normals", (c, 3))
-    com = _checks.as_float(com, "com", (3,))
-    mask = _checks.as_mask(mask, c)
-    task_wrenches = _checks.as_float(task_wrenches, "task_wrenches", (None, 6))
+    forces, positions, normals, com, mask, task_wrenches = _task_arguments(
+        forces, positions, normals, com, mask, task_wrenches
+    )
     if task_wrenches.shape[0] == 0:
         raise ValueError("task_wrenches must have shape (q, 6) with q >= 1, got (0, 6)")
     f_task = _task_forces(forces, positions, normals, com, mask, task_wrenches)
