@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mjxgrasp.env import frameworks as F
-from mjxgrasp.env import spatial
+from mjxgrasp.physics.types import mat_to_rpy, pose_compose, quat_to_mat, rpy_to_mat
 
 
 def _readout(seed=0, contacts=(True, False, True, True, False, False, True)):
@@ -88,16 +88,20 @@ def test_reward_frameworks_equal_their_formulas():
 
 
 def test_rpy_round_trip_and_composition():
+    """The env composes wrist poses with the physics package's rotation helpers."""
     rpy = jnp.array([0.3, -0.4, 1.2])
-    r = spatial.rpy_to_matrix(rpy)
+    r = rpy_to_mat(rpy)
     np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-6)
-    np.testing.assert_allclose(spatial.matrix_to_rpy(r), rpy, atol=1e-6)
+    np.testing.assert_allclose(mat_to_rpy(r), rpy, atol=1e-6)
     # fixed-axis x-y-z: a pure yaw turns x into y
     np.testing.assert_allclose(
-        spatial.rpy_to_matrix(jnp.array([0, 0, np.pi / 2])) @ jnp.array([1.0, 0, 0]),
-        [0, 1, 0],
-        atol=1e-6,
+        rpy_to_mat(jnp.array([0, 0, np.pi / 2])) @ jnp.array([1.0, 0, 0]), [0, 1, 0], atol=1e-6
     )
-    np.testing.assert_allclose(float(spatial.rotation_angle(spatial.rot_x(0.7))), 0.7, atol=1e-5)
+    roll = rpy_to_mat(jnp.array([0.7, 0.0, 0.0]))
+    np.testing.assert_allclose(float(jnp.arccos((jnp.trace(roll) - 1) / 2)), 0.7, atol=1e-5)
     q = jnp.array([np.cos(0.35), np.sin(0.35), 0.0, 0.0])
-    np.testing.assert_allclose(spatial.quat_to_matrix(q), spatial.rot_x(0.7), atol=1e-6)
+    np.testing.assert_allclose(quat_to_mat(q), roll, atol=1e-6)
+    # pose * Trans * Rot: a translation along the TCP z of the ground-truth pose points to +y
+    truth = jnp.array([0.0, 0.15, 0.1, -np.pi / 2, 0.0, 0.0])
+    moved = pose_compose(truth, jnp.array([0.0, 0.0, 0.02, 0.0, 0.0, 0.0]))
+    np.testing.assert_allclose(moved[:3], [0.0, 0.17, 0.1], atol=1e-6)
