@@ -31,6 +31,7 @@ from mjxgrasp import metrics
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env import frameworks as fw
 from mjxgrasp.physics import make_physics, pose_compose, resolve_backend
+from mjxgrasp.physics.scripted import finger_touching, ground_truth_pose
 from mjxgrasp.physics.types import quat_to_mat
 from mjxgrasp.scene.mjcf import SceneConfig
 from mjxgrasp.scene.objects import ObjectParams
@@ -370,10 +371,7 @@ class GraspRefineEnv:
 
     def ground_truth_pose(self, case: case_lib.GraspCase) -> jax.Array:
         """TCP pose (x, y, z, roll, pitch, yaw, world) 5 cm in front of the object's centre."""
-        obj = self._object_params(case)
-        centre = self.physics.spawn_position(obj)
-        rpy = jnp.broadcast_to(jnp.array([-math.pi / 2, 0.0, 0.0]), centre.shape)
-        return jnp.concatenate([centre - jnp.array([0.0, 0.05, 0.0]), rpy], -1)
+        return ground_truth_pose(self.physics.spawn_position(self._object_params(case)))
 
     def _object_params(self, case: case_lib.GraspCase) -> ObjectParams:
         return ObjectParams(
@@ -413,7 +411,7 @@ class GraspRefineEnv:
             data, fingers, closing = carry
             fraction = jnp.minimum((k + 1.0) / n_approach, 1.0)
             pose = retreat + fraction * (target - retreat)
-            touching = _finger_contacts(phys.sense(data).in_contact)
+            touching = finger_touching(phys.sense(data))
             in_close = (k >= close_start) & (k < settle_start)
             closing = closing & ~(in_close & (touching | (fingers >= cfg.finger_limit)))
             advance = in_close & closing
@@ -618,11 +616,6 @@ class GraspRefineEnv:
             clean(readout.force_contact),
         )
         return jnp.where(valid[:, None], obs, 0.0)
-
-
-def _finger_contacts(in_contact: jax.Array) -> jax.Array:
-    """(B, 3): finger i touches with its proximal (link 1+i) or distal (link 4+i) link."""
-    return in_contact[:, 1:4] | in_contact[:, 4:7]
 
 
 def _tilt_angle(quat: jax.Array) -> jax.Array:
