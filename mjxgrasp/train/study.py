@@ -331,7 +331,7 @@ class Study:
     def write_logs(self, logs: tuple, first_iter: int, n_iters: int) -> dict[str, float]:
         """Append each model's finished episodes to its CSV; returns summary figures."""
         summary = {"episodes": 0, "successes": 0, "framework_success": {}, "framework_scalars": {}}
-        steps_per_chunk_row = self.config.envs_per_model
+        envs = self.config.envs_per_model
         for g, group_logs in zip(self.groups, logs, strict=True):
             step_logs = jax.tree_util.tree_map(np.asarray, group_logs["step"])
             update_logs = jax.tree_util.tree_map(np.asarray, group_logs["update"])
@@ -363,10 +363,8 @@ class Study:
                         )
                     for i in range(len(table["step"])):
                         row_step = int(table["step"][i])
-                        env_steps = (
-                            first_iter * self.steps_per_iter + row_step + 1
-                        ) * steps_per_chunk_row
-                        local = min(row_step // self.steps_per_iter, n_iters - 1)
+                        env_steps = (first_iter * self.steps_per_iter + row_step + 1) * envs
+                        local = row_step // self.steps_per_iter  # iteration within the chunk
                         writer.writerow(
                             [
                                 g.framework,
