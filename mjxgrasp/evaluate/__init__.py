@@ -1,0 +1,1 @@
+"""Evaluation of trained grasp-refinement models: test-suite statistics and thesis plots."""

@@ -1,0 +1,417 @@
+"""Evaluation plots of the thesis (figures 4.11 and 4.12) from a cases table and training logs.
+
+Success is ``sustained_holding``. Every error bar and band is +/- 2 standard errors over seeds
+(models): per seed the mean over its rows, then mean and 2 * std(ddof=1) / sqrt(n_seeds) across
+seeds, as in the thesis. Figures have fixed sizes (no tight bounding box), so a PNG's pixel size is
+its figure size in inches times ``DPI``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import pathlib
+from collections.abc import Mapping
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+DPI = 120
+OBJECT_TYPES = ("box", "cylinder", "sphere")
+CURVE_NAMES = (
+    "sustained_holding",
+    "episode_return",
+    "eps_force",
+    "eps_torque",
+    "delta_cur",
+    "num_contacts",
+    "contact_force_sum",
+)
+_CURVE_LABELS = {
+    "sustained_holding": ("Hold success", "success (%)"),
+    "episode_return": ("Episode reward", "return"),
+    "eps_force": ("eps_f (end of episode)", "eps_f"),
+    "eps_torque": ("eps_tau (end of episode)", "eps_tau"),
+    "delta_cur": ("delta_cur (end of episode)", "delta_cur"),
+    "num_contacts": ("Contacts (end of episode)", "number of contacts"),
+    "contact_force_sum": ("Summed contact force", "force (N)"),
+}
+_SUCCESS_COLUMNS = ("framework", "seed", "sustained_holding")
+
+Table = Mapping[str, np.ndarray]
+
+
+def _check_table(table: Table, needed: tuple[str, ...]) -> int:
+    """Validates a cases table (mapping of equal-length 1-D columns); returns its row count."""
+    if not isinstance(table, Mapping):
+        raise TypeError(f"table must be a dict of column name -> array, got {type(table).__name__}")
+    missing = [c for c in needed if c not in table]
+    if missing:
+        raise ValueError(f"table lacks columns {missing}; it has {sorted(table)}")
+    lengths = {c: np.shape(table[c]) for c in table}
+    bad = {c: s for c, s in lengths.items() if len(s) != 1}
+    if bad:
+        raise ValueError(f"table columns must be 1-D arrays, got shapes {bad}")
+    sizes = {s[0] for s in lengths.values()}
+    if len(sizes) != 1:
+        raise ValueError(f"table columns must share one length, got {dict(lengths)}")
+    n = sizes.pop()
+    if n == 0:
+        raise ValueError("table has no rows")
+    return n
+
+
+def _first_appearance(values: np.ndarray) -> list[str]:
+    """Unique values of ``values`` as strings, in the order they first appear."""
+    _, first = np.unique(values, return_index=True)
+    return [str(values[i]) for i in np.sort(first)]
+
+
+def _mean_se2(per_seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and 2 standard errors over axis 0 (seeds); the SE is 0 for a single seed."""
+    n = per_seed.shape[0]
+    mean = per_seed.mean(axis=0)
+    if n < 2:
+        return mean, np.zeros_like(mean)
+    return mean, 2.0 * per_seed.std(axis=0, ddof=1) / np.sqrt(n)
+
+
+def success_by_group(table: Table, by: str) -> dict[str, dict[str, tuple[float, float]]]:
+    """Success rate per framework and value of column ``by``: (mean over seeds, 2 SE over seeds).
+
+    A seed's rate in a group is the mean of ``sustained_holding`` over that seed's rows in the
+    group; seeds with no rows in a group do not count there. Frameworks keep first-appearance
+    order; group values are sorted by their native order and keyed by ``str(value)``.
+    """
+    if not isinstance(table, Mapping):
+        raise TypeError(f"table must be a dict of column name -> array, got {type(table).__name__}")
+    if not isinstance(by, str):
+        raise TypeError(f"by must be a column name (str), got {type(by).__name__}")
+    if by not in table:
+        raise ValueError(f"by={by!r} is not a column of the table; valid: {sorted(table)}")
+    _check_table(table, _SUCCESS_COLUMNS + (by,))
+    framework = np.asarray(table["framework"]).astype(str)
+    seed = np.asarray(table["seed"])
+    group = np.asarray(table[by])
+    success = np.asarray(table["sustained_holding"], dtype=np.float64)
+    if not np.all(np.isfinite(success)):
+        raise ValueError("sustained_holding must be finite (0/1)")
+    result: dict[str, dict[str, tuple[float, float]]] = {}
+    for fw in _first_appearance(framework):
+        in_fw = framework == fw
+        per_group: dict[str, tuple[float, float]] = {}
+        for value in np.unique(group[in_fw]):
+            rows = in_fw & (group == value)
+            rates = np.array([success[rows & (seed == s)].mean() for s in np.unique(seed[rows])])
+            mean, se2 = _mean_se2(rates)
+            per_group[str(value)] = (float(mean), float(se2))
+        result[fw] = per_group
+    return result
+
+
+def _subset(table: Table, mask: np.ndarray) -> dict[str, np.ndarray]:
+    return {c: np.asarray(v)[mask] for c, v in table.items()}
+
+
+def _object_types(table: Table) -> np.ndarray:
+    kinds = np.asarray(table["object_type"]).astype(str)
+    unknown = sorted(set(kinds.tolist()) - set(OBJECT_TYPES))
+    if unknown:
+        raise ValueError(f"object_type values {unknown} unknown; valid: {list(OBJECT_TYPES)}")
+    return kinds
+
+
+def _png_path(path: str | os.PathLike) -> pathlib.Path:
+    out = pathlib.Path(path)
+    if out.suffix.lower() != ".png":
+        raise ValueError(f"path must name a .png file, got {str(path)!r}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _save(fig: plt.Figure, out: pathlib.Path) -> str:
+    try:
+        fig.savefig(out, dpi=DPI)
+    finally:
+        plt.close(fig)
+    return str(out)
+
+
+def _colors(frameworks: list[str]) -> dict[str, tuple]:
+    cmap = plt.get_cmap("tab10")
+    return {fw: cmap(i % 10) for i, fw in enumerate(frameworks)}
+
+
+def _offsets(n: int, spread: float) -> np.ndarray:
+    """Small x offsets so the error bars of n lines do not hide each other."""
+    return (np.arange(n) - (n - 1) / 2.0) * (spread / max(n, 1))
+
+
+def _no_data(ax: plt.Axes) -> None:
+    ax.text(0.5, 0.5, "no cases", ha="center", va="center", transform=ax.transAxes)
+
+
+def plot_success_vs_error(table: Table, path: str | os.PathLike) -> str:
+    """Success (%) against wrist-error case A..H, for all objects and per type (fig. 4.12, 3-6)."""
+    needed = _SUCCESS_COLUMNS + ("object_type", "case_letter")
+    _check_table(table, needed)
+    out = _png_path(path)
+    kinds = _object_types(table)
+    letters = sorted(set(np.asarray(table["case_letter"]).astype(str).tolist()))
+    tick_labels = list(letters)
+    if "trans_l2_error" in table and "rot_l2_error" in table:
+        column = np.asarray(table["case_letter"]).astype(str)
+        trans = np.asarray(table["trans_l2_error"], dtype=np.float64)
+        rot = np.asarray(table["rot_l2_error"], dtype=np.float64)
+        tick_labels = [
+            f"{k}\n{100 * np.median(trans[column == k]):.0f} cm\n"
+            f"{np.degrees(np.median(rot[column == k])):.0f} deg"
+            for k in letters
+        ]
+    frameworks = _first_appearance(np.asarray(table["framework"]).astype(str))
+    colors = _colors(frameworks)
+    offsets = _offsets(len(frameworks), 0.3)
+    x = np.arange(len(letters), dtype=np.float64)
+    fig, axes = plt.subplots(2, 2, figsize=(12.0, 9.0), sharey=True)
+    panels = [("All objects", np.ones(kinds.shape, bool))] + [
+        (kind.capitalize(), kinds == kind) for kind in OBJECT_TYPES
+    ]
+    for ax, (title, mask) in zip(axes.ravel(), panels, strict=True):
+        if mask.any():
+            stats = success_by_group(_subset(table, mask), "case_letter")
+            for fw, dx in zip(frameworks, offsets, strict=True):
+                got = stats.get(fw, {})
+                mean = np.array([got.get(k, (np.nan, np.nan))[0] for k in letters])
+                se2 = np.array([got.get(k, (np.nan, np.nan))[1] for k in letters])
+                ax.errorbar(
+                    x + dx,
+                    100 * mean,
+                    yerr=100 * se2,
+                    marker="o",
+                    capsize=3,
+                    label=fw,
+                    color=colors[fw],
+                )
+            ax.legend(fontsize=8, loc="lower left")
+        else:
+            _no_data(ax)
+        ax.set_xticks(x, tick_labels, fontsize=8)
+        ax.set_ylim(-5, 105)
+        ax.set_title(f"{title}: success vs wrist error")
+        ax.set_xlabel("wrist error case")
+        ax.set_ylabel("hold success (%)")
+        ax.grid(alpha=0.3)
+    fig.suptitle("Test success against wrist error (+/- 2 SE over seeds)")
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.1, top=0.92, hspace=0.45, wspace=0.12)
+    return _save(fig, out)
+
+
+def plot_success_by_object(table: Table, path: str | os.PathLike) -> str:
+    """Grouped bars: success (%) per object type and over all objects, per framework (fig. 4.12, 1-2)."""
+    _check_table(table, _SUCCESS_COLUMNS + ("object_type",))
+    out = _png_path(path)
+    _object_types(table)
+    per_type = success_by_group(table, "object_type")
+    everything = dict(table)
+    everything["_all"] = np.full(len(np.asarray(table["framework"])), "all")
+    overall = success_by_group(everything, "_all")
+    frameworks = list(per_type)
+    colors = _colors(frameworks)
+    groups = list(OBJECT_TYPES) + ["all"]
+    width = 0.8 / len(frameworks)
+    x = np.arange(len(groups), dtype=np.float64)
+    fig, ax = plt.subplots(figsize=(10.0, 5.0))
+    for i, fw in enumerate(frameworks):
+        got = dict(per_type[fw])
+        got["all"] = overall[fw]["all"]
+        mean = np.array([got.get(g, (np.nan, np.nan))[0] for g in groups])
+        se2 = np.array([got.get(g, (np.nan, np.nan))[1] for g in groups])
+        ax.bar(
+            x + (i - (len(frameworks) - 1) / 2) * width,
+            100 * mean,
+            width,
+            yerr=100 * se2,
+            capsize=3,
+            label=fw,
+            color=colors[fw],
+        )
+    ax.set_xticks(x, groups)
+    ax.set_ylim(0, 105)
+    ax.set_xlabel("object type")
+    ax.set_ylabel("hold success (%)")
+    ax.set_title("Test success per object type (+/- 2 SE over seeds)")
+    ax.legend(fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.12, top=0.9)
+    return _save(fig, out)
+
+
+def mass_bins(mass: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """Equal-width bin index (0..bins-1) of each mass over [min, max], and the bin edges."""
+    mass = np.asarray(mass, dtype=np.float64)
+    if not np.all(np.isfinite(mass)):
+        raise ValueError("mass must be finite")
+    lo, hi = float(mass.min()), float(mass.max())
+    edges = np.linspace(lo, hi, bins + 1)
+    if hi == lo:
+        return np.zeros(mass.shape, np.int64), edges
+    # Against the returned edges, so a bin's label and its members agree; the top edge closes.
+    index = np.searchsorted(edges, mass, side="right") - 1
+    return np.clip(index, 0, bins - 1).astype(np.int64), edges
+
+
+def plot_success_vs_mass(table: Table, path: str | os.PathLike, bins: int = 5) -> str:
+    """Success (%) against object-mass bin per object type, one line per framework (fig. 4.12, 7-9).
+
+    Bins have equal width over the whole table's mass range, shared by all panels.
+    """
+    if isinstance(bins, bool) or not isinstance(bins, int | np.integer) or bins < 1:
+        raise ValueError(f"bins must be a positive integer, got {bins!r}")
+    _check_table(table, _SUCCESS_COLUMNS + ("object_type", "mass"))
+    out = _png_path(path)
+    kinds = _object_types(table)
+    index, edges = mass_bins(table["mass"], int(bins))
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    binned = dict(table)
+    binned["_mass_bin"] = index
+    frameworks = _first_appearance(np.asarray(table["framework"]).astype(str))
+    colors = _colors(frameworks)
+    span = float(edges[-1] - edges[0]) or 1.0
+    offsets = _offsets(len(frameworks), 0.3 * span / bins)
+    fig, axes = plt.subplots(1, 3, figsize=(15.0, 4.5), sharey=True)
+    for ax, kind in zip(axes, OBJECT_TYPES, strict=True):
+        mask = kinds == kind
+        if mask.any():
+            stats = success_by_group(_subset(binned, mask), "_mass_bin")
+            for fw, dx in zip(frameworks, offsets, strict=True):
+                got = stats.get(fw, {})
+                mean = np.array([got.get(str(b), (np.nan, np.nan))[0] for b in range(bins)])
+                se2 = np.array([got.get(str(b), (np.nan, np.nan))[1] for b in range(bins)])
+                ax.errorbar(
+                    centres + dx,
+                    100 * mean,
+                    yerr=100 * se2,
+                    marker="o",
+                    capsize=3,
+                    label=fw,
+                    color=colors[fw],
+                )
+            ax.legend(fontsize=8, loc="lower left")
+        else:
+            _no_data(ax)
+        ax.set_xticks(
+            centres, [f"{a:.2f}-{b:.2f}" for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        )
+        ax.tick_params(axis="x", labelsize=7)
+        ax.set_ylim(-5, 105)
+        ax.set_title(f"{kind.capitalize()}: success vs mass")
+        ax.set_xlabel("object mass bin (kg)")
+        ax.set_ylabel("hold success (%)")
+        ax.grid(alpha=0.3)
+    fig.suptitle("Test success against object mass (+/- 2 SE over seeds)")
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.14, top=0.85, wspace=0.1)
+    return _save(fig, out)
+
+
+def _read_log(path: pathlib.Path) -> dict[str, np.ndarray]:
+    """The curve columns of one training-log CSV as float arrays (one entry per episode)."""
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None:
+            raise ValueError(f"training log {path} is empty (no header)")
+        missing = [c for c in CURVE_NAMES if c not in header]
+        if missing:
+            raise ValueError(f"training log {path} lacks columns {missing}")
+        cols = [header.index(c) for c in CURVE_NAMES]
+        rows = []
+        for line_no, row in enumerate(reader, start=2):
+            if not row:
+                continue
+            try:
+                rows.append([float(row[i]) for i in cols])
+            except (ValueError, IndexError) as err:
+                raise ValueError(f"training log {path} line {line_no}: {err}") from err
+    data = np.asarray(rows, dtype=np.float64).reshape(-1, len(CURVE_NAMES))
+    return {name: data[:, j] for j, name in enumerate(CURVE_NAMES)}
+
+
+def trailing_mean(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average: entry i is the mean of x[max(0, i - window + 1) : i + 1]."""
+    x = np.asarray(x, dtype=np.float64)
+    csum = np.concatenate([[0.0], np.cumsum(x)])
+    end = np.arange(1, len(x) + 1)
+    start = np.maximum(0, end - window)
+    return (csum[end] - csum[start]) / (end - start)
+
+
+def training_curves(
+    run_dir: str | os.PathLike, window: int = 30
+) -> dict[str, dict[str, np.ndarray]]:
+    """Smoothed training curves per framework from ``run_dir/logs/<framework>/seed_*.csv``.
+
+    Per seed: a trailing moving average over ``window`` episodes (fewer for the first ones); the
+    seeds are truncated to the shortest seed's episode count, then averaged. Returns framework ->
+    {"episode": 1..n, f"{name}_mean", f"{name}_se2"} for name in CURVE_NAMES. Frameworks are in
+    sorted folder order; seed files without episodes and folders without any are skipped.
+    """
+    if isinstance(window, bool) or not isinstance(window, int | np.integer) or window < 1:
+        raise ValueError(f"window must be a positive integer, got {window!r}")
+    logs = pathlib.Path(run_dir) / "logs"
+    if not logs.is_dir():
+        raise FileNotFoundError(f"no training-log folder {logs} (expected RUN/logs/<framework>/)")
+    files = {d.name: sorted(d.glob("seed_*.csv")) for d in sorted(logs.iterdir()) if d.is_dir()}
+    if not any(files.values()):
+        raise FileNotFoundError(f"no seed_*.csv training logs under {logs}/<framework>/")
+    curves: dict[str, dict[str, np.ndarray]] = {}
+    for fw, paths in files.items():
+        seeds = [log for log in map(_read_log, paths) if len(log[CURVE_NAMES[0]]) > 0]
+        if not seeds:
+            continue
+        n = min(len(log[CURVE_NAMES[0]]) for log in seeds)
+        entry = {"episode": np.arange(1, n + 1)}
+        for name in CURVE_NAMES:
+            smooth = np.stack([trailing_mean(log[name], window)[:n] for log in seeds])
+            entry[f"{name}_mean"], entry[f"{name}_se2"] = _mean_se2(smooth)
+        curves[fw] = entry
+    if not curves:
+        raise FileNotFoundError(f"the training logs under {logs} hold no episodes")
+    return curves
+
+
+def plot_training_curves(
+    run_dir: str | os.PathLike, path: str | os.PathLike, window: int = 30
+) -> str:
+    """Seven panels of training curves against episodes, mean and shaded 2 SE (fig. 4.11)."""
+    curves = training_curves(run_dir, window)
+    out = _png_path(path)
+    colors = _colors(list(curves))
+    fig, axes = plt.subplots(2, 4, figsize=(18.0, 8.0))
+    for ax, name in zip(axes.ravel(), CURVE_NAMES, strict=False):
+        title, ylabel = _CURVE_LABELS[name]
+        scale = 100.0 if name == "sustained_holding" else 1.0
+        for fw, entry in curves.items():
+            mean, se2 = scale * entry[f"{name}_mean"], scale * entry[f"{name}_se2"]
+            ax.plot(entry["episode"], mean, color=colors[fw], label=fw)
+            ax.fill_between(entry["episode"], mean - se2, mean + se2, color=colors[fw], alpha=0.25)
+        ax.set_title(title)
+        ax.set_xlabel("training episode")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    legend_ax = axes.ravel()[-1]
+    legend_ax.axis("off")
+    legend_ax.text(
+        0.05,
+        0.5,
+        f"moving average over {window} episodes\nshaded: +/- 2 SE over seeds\n"
+        f"seeds truncated to the shortest",
+        transform=legend_ax.transAxes,
+        va="center",
+    )
+    fig.suptitle("Training curves")
+    fig.subplots_adjust(left=0.05, right=0.98, bottom=0.08, top=0.9, hspace=0.35, wspace=0.3)
+    return _save(fig, out)
