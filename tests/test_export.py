@@ -312,6 +312,7 @@ def test_export_errors(actors, tmp_path):
         export_actors(other, tmp_path / "d")
     leftovers = [n for fw in OBS_SIZES for n in os.listdir(tmp_path / "d" / fw)]
     assert all(n.startswith("seed_") and n.endswith(".npz") for n in leftovers)  # no temp files
+    assert os.stat(tmp_path / "d" / "epsdelta-full" / "seed_003.npz").st_mode & 0o777 == 0o644
 
 
 def test_load_exported_errors(exported, tmp_path):

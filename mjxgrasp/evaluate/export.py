@@ -249,6 +249,7 @@ def _atomic_write(path: str, write) -> None:
             write(stream)
             stream.flush()
             os.fsync(stream.fileno())
+        os.chmod(temporary, 0o644)  # mkstemp makes 0600; a controller may run as another user
         os.replace(temporary, path)
     except BaseException:
         if os.path.exists(temporary):
