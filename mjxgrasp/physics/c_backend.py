@@ -214,6 +214,11 @@ class CPhysics(Physics):
         rows, ro = self._call(rows, obj, ctrl, qpos, 0)
         return PhysState(core=rows, ctrl=ctrl, obj=obj, readout=ro)
 
+    def host_qpos(self, state: PhysState) -> np.ndarray:
+        """qpos (..., B, nq) float64 of a concrete state, on the host (for rendering)."""
+        rows = np.ascontiguousarray(np.asarray(state.core)).view(np.float64)
+        return rows[..., 1 : 1 + self.nq]  # mjSTATE_INTEGRATION rows start with the time
+
     def _step(self, state, ctrl, n_substeps) -> PhysState:
         rows, ro = self._call(state.core, state.obj, ctrl, None, n_substeps)
         return PhysState(core=rows, ctrl=ctrl, obj=state.obj, readout=ro)

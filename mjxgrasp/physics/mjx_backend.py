@@ -176,6 +176,10 @@ class MjxPhysics(Physics):
         merged = jax.tree.map(lambda *x: jnp.concatenate(x)[self._unperm], *outs)
         return merged
 
+    def host_qpos(self, state: PhysState) -> np.ndarray:
+        """qpos (..., B, nq) float64 of a concrete state, on the host (for rendering)."""
+        return np.asarray(state.core["qpos"], np.float64)
+
     def _init(self, obj, qpos, ctrl) -> PhysState:
         b = self.batch_size
         core = {

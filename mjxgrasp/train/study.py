@@ -169,6 +169,30 @@ def config_from_dict(values: dict[str, Any], base: StudyConfig | None = None) ->
     return dataclasses.replace(base, env=env, sac=sac, **values)
 
 
+def _rebuild(cls: type, values: dict[str, Any], where: str) -> Any:
+    """A (nested) frozen config dataclass from its plain dict form (lists back to tuples)."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = [k for k in values if k not in fields]
+    if unknown:
+        raise ValueError(f"unknown key(s) {unknown} in {where}; valid: {', '.join(fields)}")
+    default = cls()
+    kwargs = {}
+    for name, value in values.items():
+        current = getattr(default, name)
+        if dataclasses.is_dataclass(current) and isinstance(value, dict):
+            kwargs[name] = _rebuild(type(current), value, f"{where}.{name}")
+        elif isinstance(value, list):
+            kwargs[name] = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        else:
+            kwargs[name] = value
+    return cls(**kwargs)
+
+
+def config_from_saved(plain: dict[str, Any]) -> StudyConfig:
+    """The StudyConfig of a run from its config.json's "config" entry (`StudyConfig.to_dict`)."""
+    return _rebuild(StudyConfig, plain, "config")
+
+
 def load_config_file(path: str, base: StudyConfig | None = None) -> StudyConfig:
     """Read a TOML config (see configs/*.toml) on top of `base`."""
     if not os.path.isfile(path):

@@ -1,0 +1,187 @@
+"""Command line of eval.py: test a run's models (or exported actors, or a baseline) on a case suite
+and write cases.csv, summary.json, summary.md, plots, and optionally videos and exported actors."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+# offscreen rendering needs the GL back-end chosen before mujoco is first imported
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+from mjxgrasp.env import cases as case_lib  # noqa: E402
+from mjxgrasp.evaluate import export, plots, report, runner  # noqa: E402
+from mjxgrasp.evaluate.video import render_episodes  # noqa: E402
+from mjxgrasp.train.checkpoint import CheckpointError  # noqa: E402
+from mjxgrasp.train.frameworks import parse_frameworks  # noqa: E402
+from mjxgrasp.train.study import StudyConfig  # noqa: E402
+
+# the project's seeded 240-case suite (mjxgrasp.env.cases.generate_test_suite, seed 0)
+DEFAULT_CASES = os.path.normpath(
+    os.path.join(os.path.dirname(__file__), "..", "..", "configs", "test_suite.csv")
+)
+MASS_BINS = 3
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="eval.py",
+        description=(
+            "Test every model of a training run on a case suite (default: the project's seeded "
+            "240 cases) in one jitted, vmapped pass, deterministically; or a baseline policy."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--run", default=None, help="training run folder (runs/NAME)")
+    parser.add_argument(
+        "--actors", default=None, help="folder of exported actors (eval.py --export) instead"
+    )
+    parser.add_argument(
+        "--policy",
+        default="trained",
+        choices=runner.POLICIES,
+        help="trained (needs --run or --actors), or a baseline: scripted (close until contact, "
+        "then lift, no refinement) or random",
+    )
+    parser.add_argument(
+        "--cases",
+        default=DEFAULT_CASES,
+        help="case file in the format of paper_test_cases.csv (default: configs/test_suite.csv)",
+    )
+    parser.add_argument("--frameworks", default=None, help="only these frameworks of the run")
+    parser.add_argument("--seeds", type=int, default=4, help="models of the random baseline")
+    parser.add_argument(
+        "--out", default=None, help="output folder (default: RUN/eval or runs/eval-POLICY)"
+    )
+    parser.add_argument("--physics", default="auto", choices=("auto", "mjx", "c"))
+    parser.add_argument(
+        "--render", type=int, default=0, metavar="N", help="GIFs of N episodes per framework"
+    )
+    parser.add_argument(
+        "--export", action="store_true", help="also write each model's actor (numpy .npz)"
+    )
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    return parser
+
+
+def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    trained = args.policy == "trained"
+    if trained and not (args.run or args.actors):
+        parser.error("--policy trained needs --run RUN or --actors DIR (or use --policy scripted)")
+    if args.run and args.actors:
+        parser.error("give --run or --actors, not both")
+    if not trained and args.actors:
+        parser.error(
+            f"--actors holds trained models; it cannot be used with --policy {args.policy}"
+        )
+    if args.seeds < 1:
+        parser.error(f"--seeds must be >= 1, got {args.seeds}")
+    if args.render < 0:
+        parser.error(f"--render must be >= 0, got {args.render}")
+    if args.export and not (trained and args.run):
+        parser.error("--export writes a run's actors: it needs --run RUN and --policy trained")
+
+
+def _groups(args: argparse.Namespace) -> tuple[list[runner.ModelGroup], dict]:
+    """The model groups to test and what the summary says about where they came from."""
+    info: dict = {"policy": args.policy}
+    if args.policy != "trained":
+        config = StudyConfig()
+        if args.run:
+            config, _ = runner.load_run(args.run)
+        return runner.baseline_groups(args.policy, args.seeds, config.env), info
+    if args.run:
+        config, meta = runner.load_run(args.run)
+        actors = export.load_run_actors(args.run)
+        done = int(meta.get("iterations_done", 0))
+        total = config.train_config().num_iters
+        info.update(
+            run=args.run,
+            trained_steps=f"{done * config.train_freq} of {total * config.train_freq} per model",
+        )
+        if done < total:
+            info["note"] = "the run is not finished: these are intermediate models"
+    else:
+        config = StudyConfig()
+        actors = export.load_exported_actors(args.actors)
+        info["actors"] = args.actors
+    if args.frameworks:
+        wanted = parse_frameworks(args.frameworks)
+        missing = [f for f in wanted if f not in actors]
+        if missing:
+            raise ValueError(f"frameworks {missing} are not in the run; it has {list(actors)}")
+        actors = {f: actors[f] for f in wanted}
+    return runner.trained_groups(config, actors), info
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _check_args(parser, args)
+    try:
+        cases = case_lib.load_cases(args.cases)
+        groups, info = _groups(args)
+    except (FileNotFoundError, ValueError, CheckpointError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    out = args.out or (
+        os.path.join(args.run, "eval")
+        if args.run and args.policy == "trained"
+        else os.path.join("runs", f"eval-{args.policy}")
+    )
+    os.makedirs(out, exist_ok=True)
+    models = sum(len(g.seeds) for g in groups)
+    print(
+        f"testing {models} models ({', '.join(g.framework for g in groups)}) on "
+        f"{cases.num_cases} cases from {args.cases} -> {out}",
+        flush=True,
+    )
+    started = time.time()
+    key = jax.random.key(0)
+    table = runner.evaluate_groups(groups, cases, args.policy, args.physics, key)
+    seconds = time.time() - started
+    info.update(
+        cases=args.cases,
+        models=models,
+        episodes=len(table["framework"]),
+        backend=jax.default_backend(),
+        seconds=round(seconds, 1),
+    )
+    report.write_cases_csv(table, os.path.join(out, "cases.csv"))
+    mass = table["mass"]
+    edges = np.linspace(mass.min(), mass.max(), MASS_BINS + 1)
+    summary = report.summarise(table, edges, info)
+    report.write_summary_json(summary, os.path.join(out, "summary.json"))
+    report.write_summary_markdown(summary, os.path.join(out, "summary.md"))
+    written = ["cases.csv", "summary.json", "summary.md"]
+    if not args.no_plots:
+        plots.plot_success_vs_error(table, os.path.join(out, "success_vs_wrist_error.png"))
+        plots.plot_success_by_object(table, os.path.join(out, "success_by_object.png"))
+        plots.plot_success_vs_mass(table, os.path.join(out, "success_vs_mass.png"), MASS_BINS)
+        written += ["success_vs_wrist_error.png", "success_by_object.png", "success_vs_mass.png"]
+        if args.run and args.policy == "trained":
+            plots.plot_training_curves(args.run, os.path.join(out, "training_curves.png"))
+            written.append("training_curves.png")
+    if args.render:
+        physics = args.physics
+        paths = render_episodes(groups, cases, table, args.render, out, args.policy, physics, key)
+        written.append(f"videos/ ({len(paths)} GIFs)")
+    if args.export:
+        export.export_actors(
+            {g.framework: (g.seeds, g.actors) for g in groups},
+            os.path.join(out, "actors"),
+            export.run_metadata(args.run),
+        )
+        written.append("actors/")
+    for name, f in summary["frameworks"].items():
+        rates = "  ".join(f"{g} {100 * f['success'][g]['mean']:.1f}%" for g in report.GROUPS)
+        print(f"  {name:16s} {rates}")
+    print(f"{len(table['framework'])} episodes in {seconds:.0f} s; wrote {', '.join(written)}")
+    return 0

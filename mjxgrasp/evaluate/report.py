@@ -1,0 +1,296 @@
+"""From the cases table to cases.csv, summary.json and summary.md (SPEC section 7's tables).
+
+Success is sustained holding. A framework's rate is the mean over its seeds of each seed's rate,
+with 2 standard errors over seeds. The t-tests are one-sided and paired two ways: over trials
+(the same seed and case under both frameworks, as the thesis's tables 4.6 and 5.2, whose p-values
+of 1e-46 need its 9,600 pairs) and over seeds (each seed's overall rate: the conservative test,
+since the trials of one model are not independent).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from mjxgrasp.env.cases import CASE_LETTERS, OBJECT_TYPES
+from mjxgrasp.evaluate import thesis
+from mjxgrasp.evaluate.runner import TABLE_COLUMNS
+from mjxgrasp.evaluate.stats import paired_t_test, seed_rates, success_rate
+
+GROUPS = (*OBJECT_TYPES, "all")
+STRING_COLUMNS = ("framework", "object_type", "case_letter")
+INT_COLUMNS = ("seed", "case_index")
+
+
+def write_cases_csv(table: dict[str, np.ndarray], path: str) -> None:
+    """One row per (model, case), columns TABLE_COLUMNS; written atomically."""
+    n = len(table["framework"])
+    temporary = path + ".tmp"
+    with open(temporary, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(TABLE_COLUMNS)
+        for i in range(n):
+            row = []
+            for c in TABLE_COLUMNS:
+                value = table[c][i]
+                if c in STRING_COLUMNS:
+                    row.append(str(value))
+                elif c in INT_COLUMNS:
+                    row.append(int(value))
+                else:
+                    row.append(f"{float(value):.9g}")
+            writer.writerow(row)
+    os.replace(temporary, path)
+
+
+def read_cases_csv(path: str) -> dict[str, np.ndarray]:
+    """The cases table back from cases.csv (strings, ints and floats as written)."""
+    with open(path, newline="") as handle:
+        reader = csv.DictReader(handle)
+        missing = [c for c in TABLE_COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise ValueError(f"{path}: not a cases.csv of eval.py, missing columns {missing}")
+        rows = list(reader)
+    out = {}
+    for c in TABLE_COLUMNS:
+        values = [r[c] for r in rows]
+        if c in STRING_COLUMNS:
+            out[c] = np.array(values)
+        elif c in INT_COLUMNS:
+            out[c] = np.array(values, np.int64)
+        else:
+            out[c] = np.array(values, np.float64)
+    return out
+
+
+def mass_bin_edges(low: float, high: float, bins: int = 3) -> np.ndarray:
+    """Equal-width mass bins over the sampling range (the thesis plots success against mass)."""
+    return np.linspace(low, high, bins + 1)
+
+
+def _bin_labels(edges: np.ndarray) -> list[str]:
+    return [f"{a:.2f}-{b:.2f} kg" for a, b in zip(edges[:-1], edges[1:], strict=True)]
+
+
+def _mass_bin(mass: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    return np.clip(np.searchsorted(edges, mass, side="right") - 1, 0, len(edges) - 2)
+
+
+def frameworks_in(table: dict[str, np.ndarray]) -> list[str]:
+    """Framework names in order of first appearance."""
+    names = table["framework"]
+    _, first = np.unique(names, return_index=True)
+    return [str(names[i]) for i in sorted(first)]
+
+
+def summarise(
+    table: dict[str, np.ndarray], mass_edges: np.ndarray, meta: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """summary.json's content: rates per framework (overall, per object type, per wrist-error
+    case, per object type and mass bin) and the t-tests of the thesis's orderings."""
+    success = table["sustained_holding"]
+    lifted = table["sustained_lifting"]
+    bins = _mass_bin(table["mass"], mass_edges)
+    labels = _bin_labels(mass_edges)
+    result: dict[str, Any] = {"meta": dict(meta or {}), "mass_bins": labels, "frameworks": {}}
+    for name in frameworks_in(table):
+        mine = table["framework"] == name
+        seed = table["seed"]
+
+        def rate(mask, values=success, mine=mine, seed=seed):
+            sel = mine & mask
+            return success_rate(values[sel], seed[sel]).as_dict()
+
+        everything = np.ones_like(mine)
+        by_type = {t: table["object_type"] == t for t in OBJECT_TYPES}
+        by_type["all"] = everything
+        result["frameworks"][name] = {
+            "seeds": sorted(int(s) for s in np.unique(seed[mine])),
+            "cases": int(np.unique(table["case_index"][mine]).size),
+            "success": {g: rate(by_type[g]) for g in GROUPS},
+            "lifting": {g: rate(by_type[g], lifted) for g in GROUPS},
+            "by_case": {c: rate(table["case_letter"] == c) for c in CASE_LETTERS},
+            "by_mass": {
+                t: {labels[b]: rate(by_type[t] & (bins == b)) for b in range(len(labels))}
+                for t in GROUPS
+            },
+            "failed_episodes": int(np.sum(table["failed"][mine] > 0)),
+            "unstable_resets": int(np.sum(table["reset_unstable"][mine] > 0)),
+        }
+    result["t_tests"] = t_tests(table)
+    return result
+
+
+def _paired(table: dict[str, np.ndarray], x: str, y: str) -> tuple[np.ndarray, np.ndarray]:
+    """Success of x and y on the (seed, case) trials both have, in the same order."""
+
+    def index(name: str) -> dict[tuple[int, int], float]:
+        sel = np.flatnonzero(table["framework"] == name)
+        return {
+            (int(table["seed"][i]), int(table["case_index"][i])): float(
+                table["sustained_holding"][i]
+            )
+            for i in sel
+        }
+
+    a, b = index(x), index(y)
+    common = sorted(set(a) & set(b))
+    return np.array([a[k] for k in common]), np.array([b[k] for k in common])
+
+
+def t_tests(table: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+    """One-sided paired t-tests of the thesis's orderings present in the table, both pairings."""
+    present = set(frameworks_in(table))
+    out = []
+    for x, y in thesis.ORDERINGS:
+        if x not in present or y not in present:
+            continue
+        trials_x, trials_y = _paired(table, x, y)
+        entry: dict[str, Any] = {"x": x, "y": y, "thesis_p": thesis.T_TESTS.get((x, y))}
+        for pairing, (vx, vy) in (
+            ("trials", (trials_x, trials_y)),
+            ("seeds", _seed_pairs(table, x, y)),
+        ):
+            if len(vx) < 2:
+                entry[pairing] = None
+                continue
+            test = paired_t_test(vx, vy)
+            entry[pairing] = {
+                "t": test.t,
+                "p": test.p,
+                "n": test.n,
+                "mean_difference": test.mean_difference,
+            }
+        out.append(entry)
+    return out
+
+
+def _seed_pairs(table: dict[str, np.ndarray], x: str, y: str) -> tuple[np.ndarray, np.ndarray]:
+    def rates(name):
+        sel = table["framework"] == name
+        seeds, values = seed_rates(table["sustained_holding"][sel], table["seed"][sel])
+        return dict(zip(seeds.tolist(), values.tolist(), strict=True))
+
+    a, b = rates(x), rates(y)
+    common = sorted(set(a) & set(b))
+    return np.array([a[s] for s in common]), np.array([b[s] for s in common])
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_summary_json(summary: dict[str, Any], path: str) -> None:
+    temporary = path + ".tmp"
+    with open(temporary, "w") as handle:
+        json.dump(_json_safe(summary), handle, indent=2, allow_nan=False)
+    os.replace(temporary, path)
+
+
+def _pct(rate: dict[str, Any]) -> str:
+    mean, se2 = rate["mean"], rate["se2"]
+    if mean is None or not math.isfinite(mean):
+        return "-"
+    if se2 is None or not math.isfinite(se2):
+        return f"{100 * mean:.1f}"
+    return f"{100 * mean:.1f} ± {100 * se2:.1f}"
+
+
+def _p(value: float | None) -> str:
+    if value is None or not math.isfinite(value):
+        return "-"
+    return f"{value:.3g}"
+
+
+def summary_markdown(summary: dict[str, Any]) -> str:
+    """The tables of summary.md."""
+    meta = summary["meta"]
+    fws = summary["frameworks"]
+    lines = ["# Evaluation summary", ""]
+    for key, value in meta.items():
+        lines.append(f"- {key}: {value}")
+    lines += [
+        "",
+        "Success = sustained holding (lifted at the end of the lift stage and still held at the "
+        "end of the hold stage), in %, mean over seeds ± 2 standard errors over seeds. "
+        "Thesis figures from SPEC section 7 (240 cases x 40 seeds).",
+        "",
+        "## Success per framework and object type",
+        "",
+        "| framework | seeds | box | cylinder | sphere | all | thesis box / cyl / sphere / all |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, f in fws.items():
+        ref = thesis.SUCCESS.get(name, {})
+        ref_text = " / ".join(f"{ref[g]:.1f}" if g in ref else "-" for g in GROUPS)
+        cells = " | ".join(_pct(f["success"][g]) for g in GROUPS)
+        lines.append(f"| {name} | {len(f['seeds'])} | {cells} | {ref_text} |")
+    lines += [
+        "",
+        "## Success per wrist-error case (A = 0 cm / 0 deg ... H = 7 cm / 14 deg)",
+        "",
+        "| framework | " + " | ".join(CASE_LETTERS) + " |",
+        "| --- | " + " | ".join("---" for _ in CASE_LETTERS) + " |",
+    ]
+    for name, f in fws.items():
+        lines.append(
+            f"| {name} | " + " | ".join(_pct(f["by_case"][c]) for c in CASE_LETTERS) + " |"
+        )
+    labels = summary["mass_bins"]
+    lines += ["", "## Success per mass bin", ""]
+    lines += ["| framework | object | " + " | ".join(labels) + " |"]
+    lines += ["| --- | --- | " + " | ".join("---" for _ in labels) + " |"]
+    for name, f in fws.items():
+        for g in GROUPS:
+            cells = " | ".join(_pct(f["by_mass"][g][b]) for b in labels)
+            lines.append(f"| {name} | {g} | {cells} |")
+    lines += ["", "## Sustained lifting (end of the lift stage)", ""]
+    lines += ["| framework | box | cylinder | sphere | all |", "| --- | --- | --- | --- | --- |"]
+    for name, f in fws.items():
+        lines.append(f"| {name} | " + " | ".join(_pct(f["lifting"][g]) for g in GROUPS) + " |")
+    if summary["t_tests"]:
+        lines += [
+            "",
+            "## One-sided paired t-tests (H1: x above y)",
+            "",
+            "Paired over trials (seed, case), as the thesis; and over seeds (per-seed rates).",
+            "",
+            "| x > y | mean diff (pts) | p (trials) | n | p (seeds) | n | thesis p |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for t in summary["t_tests"]:
+            trials, seeds = t["trials"] or {}, t["seeds"] or {}
+            diff = trials.get("mean_difference")
+            diff_text = "-" if diff is None else f"{100 * diff:+.1f}"
+            lines.append(
+                f"| {t['x']} > {t['y']} | {diff_text} | {_p(trials.get('p'))} | "
+                f"{trials.get('n', '-')} | {_p(seeds.get('p'))} | {seeds.get('n', '-')} | "
+                f"{_p(t['thesis_p'])} |"
+            )
+    issues = [
+        f"{name}: {f['failed_episodes']} blown-up episodes, {f['unstable_resets']} unstable resets"
+        for name, f in fws.items()
+        if f["failed_episodes"] or f["unstable_resets"]
+    ]
+    if issues:
+        lines += ["", "## Physics incidents (counted as failures)", ""]
+        lines += [f"- {text}" for text in issues]
+    return "\n".join(lines) + "\n"
+
+
+def write_summary_markdown(summary: dict[str, Any], path: str) -> None:
+    temporary = path + ".tmp"
+    with open(temporary, "w") as handle:
+        handle.write(summary_markdown(summary))
+    os.replace(temporary, path)

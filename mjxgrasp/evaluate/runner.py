@@ -1,0 +1,265 @@
+"""Test every model of a run on a case suite in one jitted, vmapped pass.
+
+Each framework is one group: an env of ``num_envs = number of cases`` built with the cases' object
+types, its models' actors stacked on a leading axis. One ``jax.jit`` resets every group's env on the
+cases (once per group: the reset does not depend on the policy) and rolls out every model of every
+group with ``jax.vmap`` over the models, for the full fixed-length episode. Trained actors act
+deterministically (``tanh`` of the Gaussian mean), as the thesis's test runs; the baselines are
+``scripted`` (zero action: the environment's close-until-contact, then the scripted lift and hold,
+i.e. no refinement) and ``random`` (uniform actions in [-1, 1], one key per model).
+
+The result is the *cases table*: one row per (model, case), as plain numpy columns.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxgrasp.agent.networks import actor_apply
+from mjxgrasp.env import cases as case_lib
+from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.train.checkpoint import CheckpointError, load_meta
+from mjxgrasp.train.frameworks import FRAMEWORKS
+from mjxgrasp.train.study import CHECKPOINT, StudyConfig, config_from_saved
+
+POLICIES = ("trained", "scripted", "random")
+ACTION_SIZE = 9
+# outcome columns of the cases table, after the case's own columns
+OUTCOME_COLUMNS = (
+    "sustained_lifting",
+    "sustained_holding",
+    "failed",
+    "reset_unstable",
+    "eps_force",
+    "eps_torque",
+    "delta_cur",
+    "num_contacts",
+    "contact_force_sum",
+    "episode_return",
+    "episode_length",
+)
+CASE_COLUMNS = case_lib.CSV_COLUMNS
+TABLE_COLUMNS = (
+    "framework",
+    "seed",
+    "case_index",
+    *CASE_COLUMNS,
+    "case_letter",
+    *OUTCOME_COLUMNS,
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelGroup:
+    """The models of one framework: `seeds` and, for trained policies, the stacked actors."""
+
+    framework: str
+    seeds: np.ndarray
+    env_config: EnvConfig
+    actors: Any = None  # pytree with leading axis len(seeds); None for the baselines
+
+
+def load_run(run_dir: str) -> tuple[StudyConfig, dict]:
+    """The StudyConfig of a run folder and its checkpoint's meta (iterations done, ...)."""
+    if not os.path.isdir(run_dir):
+        raise FileNotFoundError(
+            f"run folder not found: {run_dir} (train one with `python train.py --out {run_dir}`)"
+        )
+    path = os.path.join(run_dir, "config.json")
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{run_dir} is not a training run: it has no config.json")
+    with open(path) as handle:
+        saved = json.load(handle)
+    try:
+        config = config_from_saved(saved["config"])
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{path}: not a config written by train.py ({error})") from error
+    checkpoint = os.path.join(run_dir, CHECKPOINT)
+    if not os.path.isfile(checkpoint):
+        raise CheckpointError(
+            f"{run_dir} has no {CHECKPOINT}: the run saved no checkpoint yet "
+            "(it writes one every checkpoint_every chunks and at the end)"
+        )
+    meta = load_meta(checkpoint)
+    if meta.get("fingerprint") != config.fingerprint():
+        raise CheckpointError(
+            f"{checkpoint} does not belong to {path} (fingerprints {meta.get('fingerprint')} "
+            f"and {config.fingerprint()})"
+        )
+    return config, meta
+
+
+def baseline_groups(
+    policy: str, seeds: int, base: EnvConfig | None = None, framework: str = "epsdelta-full"
+) -> list[ModelGroup]:
+    """One group for the scripted or random baseline; its reward is `framework`'s (for logging)."""
+    if policy not in ("scripted", "random"):
+        raise ValueError(f"baseline policy must be 'scripted' or 'random', got {policy!r}")
+    if seeds < 1:
+        raise ValueError(f"seeds must be >= 1, got {seeds}")
+    reward, contact = FRAMEWORKS[framework]
+    env_config = dataclasses.replace(
+        base or EnvConfig(), reward_framework=reward, contact_framework=contact
+    )
+    # the scripted policy is deterministic: one model is all there is
+    count = 1 if policy == "scripted" else seeds
+    return [ModelGroup(policy, np.arange(count), env_config)]
+
+
+def trained_groups(
+    config: StudyConfig, actors: dict[str, tuple[np.ndarray, Any]]
+) -> list[ModelGroup]:
+    """One group per framework of a run (actors as loaded by mjxgrasp.evaluate.export)."""
+    groups = []
+    for framework, (seeds, params) in actors.items():
+        if framework not in FRAMEWORKS:
+            raise ValueError(f"unknown framework {framework!r}; valid: {', '.join(FRAMEWORKS)}")
+        groups.append(
+            ModelGroup(framework, np.asarray(seeds), config.env_config(framework), params)
+        )
+    return groups
+
+
+def policy_action(policy: str, actor: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
+    """The test-time action of each policy for observations (envs, obs_size)."""
+    n = obs.shape[0]
+    if policy == "trained":
+        mean, _ = actor_apply(actor, obs)
+        return jnp.tanh(mean)
+    if policy == "random":
+        return jax.random.uniform(key, (n, ACTION_SIZE), minval=-1.0, maxval=1.0)
+    return jnp.zeros((n, ACTION_SIZE))
+
+
+def split_eval_key(key: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(reset key, policy key) of an evaluation key."""
+    key_reset, key_policy = jax.random.split(key)
+    return key_reset, key_policy
+
+
+def model_key(key_policy: jax.Array, seed: jax.Array) -> jax.Array:
+    """A model's policy key depends on its seed only: the same model gives the same episodes
+    whatever else is evaluated beside it (and when one episode is re-run for a video)."""
+    return jax.random.fold_in(key_policy, seed)
+
+
+def rollout(
+    env: GraspRefineEnv, policy: str, actor: Any, key: jax.Array, start: Any, trajectory=False
+):
+    """One model's full-length episodes from `start`; returns (final state, return[, the
+    physics state after every step])."""
+    n = env.num_envs
+
+    def body(carry, step_key):
+        state, ret = carry
+        nxt = env.step(state, policy_action(policy, actor, state.obs, step_key))
+        return (nxt, ret + nxt.reward), (nxt.data if trajectory else None)
+
+    keys = jax.random.split(key, env.config.episode_length)
+    (final, ret), states = jax.lax.scan(body, (start, jnp.zeros(n)), keys)
+    return (final, ret, states) if trajectory else (final, ret)
+
+
+def _rollout(env: GraspRefineEnv, policy: str):
+    """One model's outcome columns on every case, from a shared start state."""
+
+    def run(actor: Any, key: jax.Array, start: Any) -> dict[str, jax.Array]:
+        final, ret = rollout(env, policy, actor, key, start)
+        info, m = final.info, final.metrics
+        return {
+            "sustained_lifting": info["sustained_lifting"].astype(jnp.float32),
+            "sustained_holding": info["sustained_holding"].astype(jnp.float32),
+            "failed": info["failed"].astype(jnp.float32),
+            "reset_unstable": start.info["reset_unstable"].astype(jnp.float32),
+            "eps_force": m["eps_force"],
+            "eps_torque": m["eps_torque"],
+            "delta_cur": m["delta_cur"],
+            "num_contacts": m["num_contacts"],
+            "contact_force_sum": m["contact_force_sum"],
+            "episode_return": ret,
+            "episode_length": info["step"].astype(jnp.float32),
+        }
+
+    return run
+
+
+def make_evaluator(groups: list[ModelGroup], cases: case_lib.GraspCase, policy: str, physics: str):
+    """A jitted ``evaluate(key) -> tuple of per-group outcome dicts`` (leaves (models, cases))."""
+    if policy not in POLICIES:
+        raise ValueError(f"unknown policy {policy!r}; valid: {', '.join(POLICIES)}")
+    if not groups:
+        raise ValueError("nothing to evaluate: no model groups")
+    types = np.asarray(cases.object_type, np.int32)
+    batch = case_lib.to_jax(cases)
+    envs = [
+        GraspRefineEnv(
+            dataclasses.replace(g.env_config, num_envs=len(types), physics=physics), types=types
+        )
+        for g in groups
+    ]
+    actors = tuple(g.actors if g.actors is not None else jnp.zeros((len(g.seeds),)) for g in groups)
+    seeds = tuple(jnp.asarray(g.seeds, jnp.uint32) for g in groups)
+
+    @jax.jit
+    def evaluate(key: jax.Array, actors: tuple, seeds: tuple) -> tuple:
+        key_reset, key_policy = split_eval_key(key)
+        outs = []
+        for env, group_actors, group_seeds in zip(envs, actors, seeds, strict=True):
+            start = env.reset_to_case(key_reset, batch)
+            models = group_seeds.shape[0]
+            starts = jax.tree_util.tree_map(
+                lambda x, m=models: jnp.broadcast_to(x, (m, *x.shape)), start
+            )
+            keys = jax.vmap(lambda s: model_key(key_policy, s))(group_seeds)
+            outs.append(jax.vmap(_rollout(env, policy))(group_actors, keys, starts))
+        return tuple(outs)
+
+    return lambda key: evaluate(key, actors, seeds)
+
+
+def cases_table(
+    groups: list[ModelGroup], cases: case_lib.GraspCase, outcomes: tuple
+) -> dict[str, np.ndarray]:
+    """The per-(model, case) table: framework, seed, case index, the case's columns, its
+    wrist-error letter and the episode's outcome."""
+    rows = case_lib.case_rows(cases)
+    n = len(rows)
+    case_columns = {c: np.array([r[c] for r in rows]) for c in CASE_COLUMNS}
+    letters = case_lib.case_letter(cases.trans_l2_error)
+    parts: dict[str, list[np.ndarray]] = {c: [] for c in TABLE_COLUMNS}
+    for group, outcome in zip(groups, outcomes, strict=True):
+        models = len(group.seeds)
+        parts["framework"].append(np.full(models * n, group.framework))
+        parts["seed"].append(np.repeat(np.asarray(group.seeds, np.int64), n))
+        parts["case_index"].append(np.tile(np.arange(n), models))
+        for c in CASE_COLUMNS:
+            parts[c].append(np.tile(case_columns[c], models))
+        parts["case_letter"].append(np.tile(letters, models))
+        for c in OUTCOME_COLUMNS:
+            parts[c].append(np.asarray(outcome[c], np.float64).reshape(models * n))
+    return {c: np.concatenate(v) for c, v in parts.items()}
+
+
+def evaluate_groups(
+    groups: list[ModelGroup],
+    cases: case_lib.GraspCase,
+    policy: str,
+    physics: str = "auto",
+    key: jax.Array | None = None,
+) -> dict[str, np.ndarray]:
+    """Run every model of `groups` on `cases`; returns the cases table (see `cases_table`)."""
+    evaluator = make_evaluator(groups, cases, policy, physics)
+    outcomes = evaluator(jax.random.key(0) if key is None else key)
+    outcomes = jax.tree_util.tree_map(np.asarray, outcomes)
+    for group, outcome in zip(groups, outcomes, strict=True):
+        bad = [c for c, v in outcome.items() if not np.all(np.isfinite(v))]
+        if bad:
+            raise FloatingPointError(f"{group.framework}: non-finite outcome columns {bad}")
+    return cases_table(groups, cases, outcomes)

@@ -1,0 +1,78 @@
+"""Success rates with standard errors over seeds, and one-sided paired t-tests (thesis 4.6, 5.2)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats as scipy_stats
+
+
+@dataclass(frozen=True)
+class Rate:
+    """A success rate over models: mean of the per-seed rates and 2 standard errors over seeds."""
+
+    mean: float
+    se2: float
+    seeds: int
+    trials: int
+
+    def as_dict(self) -> dict[str, float | int]:
+        return {"mean": self.mean, "se2": self.se2, "seeds": self.seeds, "trials": self.trials}
+
+
+def seed_rates(success: np.ndarray, seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(seeds, per-seed mean success) over the given trials, seeds sorted."""
+    seeds = np.unique(seed)
+    rates = np.array([np.mean(success[seed == s]) for s in seeds], np.float64)
+    return seeds, rates
+
+
+def success_rate(success: np.ndarray, seed: np.ndarray) -> Rate:
+    """Mean over seeds of each seed's success rate; 2 SE = 2 std(ddof=1) / sqrt(seeds).
+
+    One seed has no spread to estimate: its SE is reported as NaN, not 0.
+    """
+    success = np.asarray(success, np.float64)
+    if success.size == 0:
+        return Rate(math.nan, math.nan, 0, 0)
+    seeds, rates = seed_rates(success, np.asarray(seed))
+    se2 = 2.0 * float(np.std(rates, ddof=1)) / math.sqrt(len(rates)) if len(rates) > 1 else math.nan
+    return Rate(float(np.mean(rates)), se2, len(seeds), int(success.size))
+
+
+@dataclass(frozen=True)
+class TTest:
+    """One-sided paired t-test of H1: mean(x - y) > 0."""
+
+    t: float
+    p: float
+    n: int
+    mean_difference: float
+
+
+def paired_t_test(x: np.ndarray, y: np.ndarray) -> TTest:
+    """Student's paired t-test, one-sided (x greater than y), as scipy's
+    ``ttest_rel(x, y, alternative="greater")``; written out so the statistic is explicit.
+
+    Pairs whose differences are all equal have no variance: p is 0 when the difference is
+    positive, 1 when negative and NaN when zero (scipy gives NaN for all three).
+    """
+    x = np.asarray(x, np.float64)
+    y = np.asarray(y, np.float64)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"x and y must be 1-D of the same length, got {x.shape} and {y.shape}")
+    n = x.size
+    if n < 2:
+        raise ValueError(f"a paired t-test needs at least 2 pairs, got {n}")
+    d = x - y
+    mean = float(np.mean(d))
+    sd = float(np.std(d, ddof=1))
+    if sd == 0.0:
+        p = 0.0 if mean > 0 else (1.0 if mean < 0 else math.nan)
+        t = math.copysign(math.inf, mean) if mean != 0 else math.nan
+        return TTest(t, p, n, mean)
+    t = mean / (sd / math.sqrt(n))
+    p = float(scipy_stats.t.sf(t, df=n - 1))
+    return TTest(float(t), p, n, mean)
