@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from mjxgrasp.evaluate import plots as P
+from mjxgrasp.evaluate.stats import mass_bins
 
 LOG_HEADER = (
     "framework,seed,env_steps,env,episode_return,episode_length,sustained_lifting,"
@@ -80,10 +81,10 @@ def test_success_by_group_rejects_bad_input():
 
 
 def test_mass_bins_are_equal_width_and_close_at_the_top():
-    index, edges = P.mass_bins(np.array([0.1, 0.159, 0.161, 0.25, 0.4]), 5)
+    index, edges = mass_bins(np.array([0.1, 0.159, 0.161, 0.25, 0.4]), 5)
     np.testing.assert_allclose(edges, [0.1, 0.16, 0.22, 0.28, 0.34, 0.4])
     assert index.tolist() == [0, 0, 1, 2, 4]
-    same, _ = P.mass_bins(np.full(3, 0.2), 4)
+    same, _ = mass_bins(np.full(3, 0.2), 4)
     assert same.tolist() == [0, 0, 0]
 
 

@@ -13,7 +13,6 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 import jax  # noqa: E402
-import numpy as np  # noqa: E402
 
 from mjxgrasp.env import cases as case_lib  # noqa: E402
 from mjxgrasp.evaluate import export, plots, report, runner  # noqa: E402
@@ -155,9 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         seconds=round(seconds, 1),
     )
     report.write_cases_csv(table, os.path.join(out, "cases.csv"))
-    mass = table["mass"]
-    edges = np.linspace(mass.min(), mass.max(), MASS_BINS + 1)
-    summary = report.summarise(table, edges, info)
+    summary = report.summarise(table, info, MASS_BINS)
     report.write_summary_json(summary, os.path.join(out, "summary.json"))
     report.write_summary_markdown(summary, os.path.join(out, "summary.md"))
     written = ["cases.csv", "summary.json", "summary.md"]

@@ -19,6 +19,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from mjxgrasp.evaluate.stats import mass_bins  # noqa: E402
+
 DPI = 120
 OBJECT_TYPES = ("box", "cylinder", "sphere")
 CURVE_NAMES = (
@@ -154,6 +156,18 @@ def _no_data(ax: plt.Axes) -> None:
     ax.text(0.5, 0.5, "no cases", ha="center", va="center", transform=ax.transAxes)
 
 
+def _framework_lines(ax, stats, frameworks, keys, x, offsets, colors) -> None:
+    """One success line (%) with 2-SE bars per framework over the group `keys` at positions x."""
+    for fw, dx in zip(frameworks, offsets, strict=True):
+        got = stats.get(fw, {})
+        mean = np.array([got.get(k, (np.nan, np.nan))[0] for k in keys])
+        se2 = np.array([got.get(k, (np.nan, np.nan))[1] for k in keys])
+        ax.errorbar(
+            x + dx, 100 * mean, yerr=100 * se2, marker="o", capsize=3, label=fw, color=colors[fw]
+        )
+    ax.legend(fontsize=8, loc="lower left")
+
+
 def plot_success_vs_error(table: Table, path: str | os.PathLike) -> str:
     """Success (%) against wrist-error case A..H, for all objects and per type (fig. 4.12, 3-6)."""
     needed = _SUCCESS_COLUMNS + ("object_type", "case_letter")
@@ -182,20 +196,7 @@ def plot_success_vs_error(table: Table, path: str | os.PathLike) -> str:
     for ax, (title, mask) in zip(axes.ravel(), panels, strict=True):
         if mask.any():
             stats = success_by_group(_subset(table, mask), "case_letter")
-            for fw, dx in zip(frameworks, offsets, strict=True):
-                got = stats.get(fw, {})
-                mean = np.array([got.get(k, (np.nan, np.nan))[0] for k in letters])
-                se2 = np.array([got.get(k, (np.nan, np.nan))[1] for k in letters])
-                ax.errorbar(
-                    x + dx,
-                    100 * mean,
-                    yerr=100 * se2,
-                    marker="o",
-                    capsize=3,
-                    label=fw,
-                    color=colors[fw],
-                )
-            ax.legend(fontsize=8, loc="lower left")
+            _framework_lines(ax, stats, frameworks, letters, x, offsets, colors)
         else:
             _no_data(ax)
         ax.set_xticks(x, tick_labels, fontsize=8)
@@ -249,20 +250,6 @@ def plot_success_by_object(table: Table, path: str | os.PathLike) -> str:
     return _save(fig, out)
 
 
-def mass_bins(mass: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray]:
-    """Equal-width bin index (0..bins-1) of each mass over [min, max], and the bin edges."""
-    mass = np.asarray(mass, dtype=np.float64)
-    if not np.all(np.isfinite(mass)):
-        raise ValueError("mass must be finite")
-    lo, hi = float(mass.min()), float(mass.max())
-    edges = np.linspace(lo, hi, bins + 1)
-    if hi == lo:
-        return np.zeros(mass.shape, np.int64), edges
-    # Against the returned edges, so a bin's label and its members agree; the top edge closes.
-    index = np.searchsorted(edges, mass, side="right") - 1
-    return np.clip(index, 0, bins - 1).astype(np.int64), edges
-
-
 def plot_success_vs_mass(table: Table, path: str | os.PathLike, bins: int = 5) -> str:
     """Success (%) against object-mass bin per object type, one line per framework (fig. 4.12, 7-9).
 
@@ -286,20 +273,8 @@ def plot_success_vs_mass(table: Table, path: str | os.PathLike, bins: int = 5) -
         mask = kinds == kind
         if mask.any():
             stats = success_by_group(_subset(binned, mask), "_mass_bin")
-            for fw, dx in zip(frameworks, offsets, strict=True):
-                got = stats.get(fw, {})
-                mean = np.array([got.get(str(b), (np.nan, np.nan))[0] for b in range(bins)])
-                se2 = np.array([got.get(str(b), (np.nan, np.nan))[1] for b in range(bins)])
-                ax.errorbar(
-                    centres + dx,
-                    100 * mean,
-                    yerr=100 * se2,
-                    marker="o",
-                    capsize=3,
-                    label=fw,
-                    color=colors[fw],
-                )
-            ax.legend(fontsize=8, loc="lower left")
+            keys = [str(b) for b in range(bins)]
+            _framework_lines(ax, stats, frameworks, keys, centres, offsets, colors)
         else:
             _no_data(ax)
         ax.set_xticks(

@@ -20,7 +20,7 @@ import numpy as np
 from mjxgrasp.env.cases import CASE_LETTERS, OBJECT_TYPES
 from mjxgrasp.evaluate import thesis
 from mjxgrasp.evaluate.runner import TABLE_COLUMNS
-from mjxgrasp.evaluate.stats import paired_t_test, seed_rates, success_rate
+from mjxgrasp.evaluate.stats import mass_bins, paired_t_test, seed_rates, success_rate
 
 GROUPS = (*OBJECT_TYPES, "all")
 STRING_COLUMNS = ("framework", "object_type", "case_letter")
@@ -68,17 +68,8 @@ def read_cases_csv(path: str) -> dict[str, np.ndarray]:
     return out
 
 
-def mass_bin_edges(low: float, high: float, bins: int = 3) -> np.ndarray:
-    """Equal-width mass bins over the sampling range (the thesis plots success against mass)."""
-    return np.linspace(low, high, bins + 1)
-
-
 def _bin_labels(edges: np.ndarray) -> list[str]:
     return [f"{a:.2f}-{b:.2f} kg" for a, b in zip(edges[:-1], edges[1:], strict=True)]
-
-
-def _mass_bin(mass: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    return np.clip(np.searchsorted(edges, mass, side="right") - 1, 0, len(edges) - 2)
 
 
 def frameworks_in(table: dict[str, np.ndarray]) -> list[str]:
@@ -89,14 +80,15 @@ def frameworks_in(table: dict[str, np.ndarray]) -> list[str]:
 
 
 def summarise(
-    table: dict[str, np.ndarray], mass_edges: np.ndarray, meta: dict[str, Any] | None = None
+    table: dict[str, np.ndarray], meta: dict[str, Any] | None = None, mass_bin_count: int = 3
 ) -> dict[str, Any]:
     """summary.json's content: rates per framework (overall, per object type, per wrist-error
     case, per object type and mass bin) and the t-tests of the thesis's orderings."""
     success = table["sustained_holding"]
     lifted = table["sustained_lifting"]
-    bins = _mass_bin(table["mass"], mass_edges)
-    labels = _bin_labels(mass_edges)
+    # equal-width bins over the suite's mass range, as the mass plot
+    bins, edges = mass_bins(table["mass"], mass_bin_count)
+    labels = _bin_labels(edges)
     result: dict[str, Any] = {"meta": dict(meta or {}), "mass_bins": labels, "frameworks": {}}
     for name in frameworks_in(table):
         mine = table["framework"] == name

@@ -76,3 +76,17 @@ def paired_t_test(x: np.ndarray, y: np.ndarray) -> TTest:
     t = mean / (sd / math.sqrt(n))
     p = float(scipy_stats.t.sf(t, df=n - 1))
     return TTest(float(t), p, n, mean)
+
+
+def mass_bins(mass: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """Equal-width bin index (0..bins-1) of each mass over [min, max], and the bin edges."""
+    mass = np.asarray(mass, dtype=np.float64)
+    if not np.all(np.isfinite(mass)):
+        raise ValueError("mass must be finite")
+    lo, hi = float(mass.min()), float(mass.max())
+    edges = np.linspace(lo, hi, bins + 1)
+    if hi == lo:
+        return np.zeros(mass.shape, np.int64), edges
+    # Against the returned edges, so a bin's label and its members agree; the top edge closes.
+    index = np.searchsorted(edges, mass, side="right") - 1
+    return np.clip(index, 0, bins - 1).astype(np.int64), edges
