@@ -37,6 +37,8 @@ from mjxgrasp.scene.mjcf import SceneConfig
 from mjxgrasp.scene.objects import ObjectParams
 
 REFINE, LIFT, HOLD, ENDED = 0, 1, 2, 3
+# wrist translation (3), wrist rotation (3), proximal finger commands (3)
+ACTION_SIZE = 9
 GRAVITY = 9.81
 
 
@@ -232,7 +234,7 @@ class GraspRefineEnv:
 
     @property
     def action_size(self) -> int:
-        return 9
+        return ACTION_SIZE
 
     @property
     def backend(self) -> str:

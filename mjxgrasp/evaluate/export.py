@@ -23,12 +23,12 @@ import numpy as np
 
 from mjxgrasp.agent.networks import NetworkConfig, Params, init_actor
 from mjxgrasp.env.frameworks import observation_size
+from mjxgrasp.env.grasp_env import ACTION_SIZE
 from mjxgrasp.evaluate import numpy_actor
 from mjxgrasp.train.frameworks import FRAMEWORKS
 
 CONFIG = "config.json"
 CHECKPOINT = "checkpoint.npz"
-ACTION_SIZE = 9  # GraspRefineEnv.action_size
 ACTION_RULE = "action = tanh(mean)"
 ACTION_LAYOUT = (
     "a[0:3] * max_translation_action = wrist translation step (m, wrist frame); "

@@ -24,13 +24,12 @@ import numpy as np
 
 from mjxgrasp.agent.networks import actor_apply
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.env.grasp_env import ACTION_SIZE, EnvConfig, GraspRefineEnv
 from mjxgrasp.train.checkpoint import CheckpointError, load_meta
 from mjxgrasp.train.frameworks import FRAMEWORKS
 from mjxgrasp.train.study import CHECKPOINT, StudyConfig, config_from_saved
 
 POLICIES = ("trained", "scripted", "random")
-ACTION_SIZE = 9
 # outcome columns of the cases table, after the case's own columns
 OUTCOME_COLUMNS = (
     "sustained_lifting",
