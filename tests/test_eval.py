@@ -119,7 +119,7 @@ def test_eval_writes_every_output_and_they_agree(evaluated, small_suite):
     )
     with open(os.path.join(evaluated, "summary.json")) as handle:
         summary = json.load(handle)
-    assert summary["meta"]["trained_steps"] == "96 of 96 per model"
+    assert summary["meta"]["trained_steps"] == "99 of 99 per model"  # 3 iterations of 33
     for name in ("epsdelta-full", "epsdelta-none"):
         mine = table["framework"] == name
         entry = summary["frameworks"][name]
@@ -152,10 +152,12 @@ def test_eval_writes_every_output_and_they_agree(evaluated, small_suite):
 
 
 def test_exported_actors_give_the_same_results(evaluated, small_suite, tmp_path):
+    """The exported actors, run one model at a time (lax.map over chunks of 1 instead of one
+    vmap over both models), give the checkpoint's table exactly."""
     out = str(tmp_path / "from_actors")
     actors = os.path.join(evaluated, "actors")
     argv = ["--actors", actors, "--cases", small_suite, "--out", out, "--physics", "c"]
-    assert cli.main([*argv, "--no-plots"]) == 0
+    assert cli.main([*argv, "--no-plots", "--models-per-pass", "1"]) == 0
     a = report.read_cases_csv(os.path.join(evaluated, "cases.csv"))
     b = report.read_cases_csv(os.path.join(out, "cases.csv"))
     for column in runner.TABLE_COLUMNS:

@@ -65,6 +65,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--export", action="store_true", help="also write each model's actor (numpy .npz)"
     )
+    parser.add_argument(
+        "--models-per-pass",
+        type=int,
+        default=None,
+        help=f"models vmapped side by side (default: {runner.MAX_ENVS_PER_PASS} episodes' worth)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     return parser
 
@@ -81,6 +87,8 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         )
     if args.seeds < 1:
         parser.error(f"--seeds must be >= 1, got {args.seeds}")
+    if args.models_per_pass is not None and args.models_per_pass < 1:
+        parser.error(f"--models-per-pass must be >= 1, got {args.models_per_pass}")
     if args.render < 0:
         parser.error(f"--render must be >= 0, got {args.render}")
     if args.export and not (trained and args.run):
@@ -144,10 +152,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     started = time.time()
     key = jax.random.key(0)
-    table = runner.evaluate_groups(groups, cases, args.policy, args.physics, key)
+    table = runner.evaluate_groups(
+        groups, cases, args.policy, args.physics, key, args.models_per_pass
+    )
     seconds = time.time() - started
     info.update(
-        cases=args.cases,
+        cases=os.path.relpath(args.cases),
         models=models,
         episodes=len(table["framework"]),
         backend=jax.default_backend(),

@@ -30,6 +30,9 @@ from mjxgrasp.train.frameworks import FRAMEWORKS
 from mjxgrasp.train.study import CHECKPOINT, StudyConfig, config_from_saved
 
 POLICIES = ("trained", "scripted", "random")
+# episodes side by side in one vmapped chunk: the metrics need ~52 KB of XLA temp memory per
+# episode (compiled memory_analysis of eps_f + eps_tau + delta at batch 8192: 422 MB)
+MAX_ENVS_PER_PASS = 8192
 # outcome columns of the cases table, after the case's own columns
 OUTCOME_COLUMNS = (
     "sustained_lifting",
@@ -189,8 +192,22 @@ def _rollout(env: GraspRefineEnv, policy: str):
     return run
 
 
-def make_evaluator(groups: list[ModelGroup], cases: case_lib.GraspCase, policy: str, physics: str):
-    """A jitted ``evaluate(key) -> tuple of per-group outcome dicts`` (leaves (models, cases))."""
+def make_evaluator(
+    groups: list[ModelGroup],
+    cases: case_lib.GraspCase,
+    policy: str,
+    physics: str,
+    models_per_pass: int | None = None,
+):
+    """A jitted ``evaluate(key) -> tuple of per-group outcome dicts`` (leaves (models, cases)).
+
+    A group's models run as one vmap of up to `models_per_pass` models (default: as many as
+    make ~MAX_ENVS_PER_PASS episodes); more models run as a `lax.map` over such vmapped chunks
+    inside the same jit, which bounds the memory of the metric computations.
+    """
+    chunk = models_per_pass or max(1, MAX_ENVS_PER_PASS // max(1, cases.num_cases))
+    if chunk < 1:
+        raise ValueError(f"models_per_pass must be >= 1, got {models_per_pass}")
     if policy not in POLICIES:
         raise ValueError(f"unknown policy {policy!r}; valid: {', '.join(POLICIES)}")
     if not groups:
@@ -212,12 +229,16 @@ def make_evaluator(groups: list[ModelGroup], cases: case_lib.GraspCase, policy: 
         outs = []
         for env, group_actors, group_seeds in zip(envs, actors, seeds, strict=True):
             start = env.reset_to_case(key_reset, batch)
-            models = group_seeds.shape[0]
-            starts = jax.tree_util.tree_map(
-                lambda x, m=models: jnp.broadcast_to(x, (m, *x.shape)), start
-            )
             keys = jax.vmap(lambda s: model_key(key_policy, s))(group_seeds)
-            outs.append(jax.vmap(_rollout(env, policy))(group_actors, keys, starts))
+            run = _rollout(env, policy)
+
+            def one_model(args, run=run, start=start):
+                return run(args[0], args[1], start)
+
+            if group_seeds.shape[0] <= chunk:
+                outs.append(jax.vmap(one_model)((group_actors, keys)))
+            else:  # vmapped chunks of `chunk` models, one after another (bounded memory)
+                outs.append(jax.lax.map(one_model, (group_actors, keys), batch_size=chunk))
         return tuple(outs)
 
     return lambda key: evaluate(key, actors, seeds)
@@ -252,9 +273,10 @@ def evaluate_groups(
     policy: str,
     physics: str = "auto",
     key: jax.Array | None = None,
+    models_per_pass: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Run every model of `groups` on `cases`; returns the cases table (see `cases_table`)."""
-    evaluator = make_evaluator(groups, cases, policy, physics)
+    evaluator = make_evaluator(groups, cases, policy, physics, models_per_pass)
     outcomes = evaluator(jax.random.key(0) if key is None else key)
     outcomes = jax.tree_util.tree_map(np.asarray, outcomes)
     for group, outcome in zip(groups, outcomes, strict=True):

@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--envs-per-model",
         type=int,
         default=DEFAULTS.envs_per_model,
-        help="parallel envs per model",
+        help="parallel envs per model (a multiple of 3: object types in equal thirds)",
     )
     parser.add_argument("--physics", default=DEFAULTS.physics, choices=("auto", "mjx", "c"))
     parser.add_argument("--config", default=None, help="TOML file (configs/NAME.toml)")

@@ -46,14 +46,18 @@ class StudyConfig:
     seeds: int = 40
     first_seed: int = 0
     steps: int = 25_000
-    envs_per_model: int = 1
+    # a model's envs hold the object types in equal thirds (env slot types are static in both
+    # physics back-ends), so every model trains on cuboids, cylinders and spheres alike, as the
+    # thesis's uniform draw of the type per episode; hence 3 envs and 33 steps per iteration
+    envs_per_model: int = 3
     physics: str = "auto"
     chunk_iters: int = 10
     checkpoint_every: int = 5
     env: EnvConfig = EnvConfig()
-    sac: SACConfig = SACConfig()
+    # update-to-data ratio 1 as the thesis (32 updates per 32 steps), on 33 = 3 envs x 11 steps
+    sac: SACConfig = SACConfig(gradient_steps=33)
     learning_starts: int = 100
-    train_freq: int = 32
+    train_freq: int = 33
     reset_pool: int | None = 1
     buffer_size: int | None = None
 
@@ -63,6 +67,12 @@ class StudyConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.envs_per_model % 3:
+            raise ValueError(
+                f"envs_per_model must be a multiple of 3, got {self.envs_per_model}: a model's "
+                "envs hold cuboids, cylinders and spheres in equal thirds (slot types are static), "
+                "so fewer would train a model on one or two object types only"
+            )
         if self.train_freq % self.envs_per_model:
             raise ValueError(
                 f"train_freq ({self.train_freq}) must be a multiple of envs_per_model "
