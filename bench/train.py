@@ -3,7 +3,8 @@
 Runs the real study driver's jitted chunk (env steps, buffer writes, SAC updates) for M vmapped
 models of one framework, and beside it the env steps alone and the SAC updates alone for the same
 M models, all in one run. Prints one line per M: environment steps/s of training, the env and
-learner shares, and the projection for 280 models x 25,024 steps (the thesis's study). Usage:
+learner shares, and the projection for the study (280 models x 25,014 steps: 758 iterations of
+3 envs x 11 steps). Usage:
 
     .venv/bin/python bench/train.py --models 4 28 --iters 2 --physics c
 """
@@ -17,9 +18,11 @@ import jax
 import jax.numpy as jnp
 
 from mjxgrasp.agent.sac import update
-from mjxgrasp.train.study import Study, config_from_dict
+from mjxgrasp.train.study import Study, StudyConfig, config_from_dict
 
-STUDY_MODELS, STUDY_STEPS = 280, 25_024
+_STUDY = StudyConfig()
+STUDY_MODELS = len(_STUDY.frameworks) * _STUDY.seeds
+STUDY_STEPS = _STUDY.train_config().num_iters * _STUDY.train_freq
 
 
 def measure(models: int, iters: int, physics: str, framework: str) -> str:
@@ -27,7 +30,7 @@ def measure(models: int, iters: int, physics: str, framework: str) -> str:
         {
             "frameworks": framework,
             "seeds": models,
-            "steps": 32 * (iters + 4),
+            "steps": _STUDY.train_freq * (iters + 4),
             "learning_starts": 32,
             "physics": physics,
         }
@@ -44,7 +47,8 @@ def measure(models: int, iters: int, physics: str, framework: str) -> str:
 
     group = study.groups[0]
     env = group.env
-    steps = iters * config.train_freq
+    steps = iters * config.train_freq  # transitions per model
+    vector_steps = iters * config.train_config().steps_per_iter
 
     @jax.jit
     def env_only(env_state):
@@ -53,7 +57,7 @@ def measure(models: int, iters: int, physics: str, framework: str) -> str:
         def one(s, _):
             return jax.vmap(env.step)(s, actions), None
 
-        return jax.lax.scan(one, env_state, None, length=steps)[0]
+        return jax.lax.scan(one, env_state, None, length=vector_steps)[0]
 
     env_state = states[0].env_state
     jax.block_until_ready(env_only(env_state))
@@ -85,14 +89,15 @@ def measure(models: int, iters: int, physics: str, framework: str) -> str:
         f"framework={framework} physics={physics} models={models} "
         f"train_env_steps/s={rate:.0f} model_updates/s={iters * sac.gradient_steps * models / t_train:.0f} "
         f"share_env={t_env / t_train:.2f} share_learner={t_learn / t_train:.2f} "
-        f"projected_full_study_h={projected_h:.1f} (280 x 25,024 steps, linear in models)"
+        f"projected_full_study_h={projected_h:.1f} ({STUDY_MODELS} x {STUDY_STEPS:,} steps, "
+        "linear in models)"
     )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", nargs="+", type=int, default=[4, 28])
-    parser.add_argument("--iters", type=int, default=2, help="iterations (32 steps) timed")
+    parser.add_argument("--iters", type=int, default=2, help="iterations (33 steps) timed")
     parser.add_argument("--physics", default="c", choices=("c", "mjx"))
     parser.add_argument("--framework", default="epsdelta-full")
     args = parser.parse_args()
