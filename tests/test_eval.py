@@ -153,15 +153,21 @@ def test_eval_writes_every_output_and_they_agree(evaluated, small_suite):
 
 def test_exported_actors_give_the_same_results(evaluated, small_suite, tmp_path):
     """The exported actors, run one model at a time (lax.map over chunks of 1 instead of one
-    vmap over both models), give the checkpoint's table exactly."""
+    vmap over both models), give the checkpoint's episodes: the same outcomes exactly, the
+    metric values to float32 rounding (XLA rounds by batch shape; delta_cur, a least-squares
+    margin, amplifies it to ~1e-5 relative)."""
     out = str(tmp_path / "from_actors")
     actors = os.path.join(evaluated, "actors")
     argv = ["--actors", actors, "--cases", small_suite, "--out", out, "--physics", "c"]
     assert cli.main([*argv, "--no-plots", "--models-per-pass", "1"]) == 0
     a = report.read_cases_csv(os.path.join(evaluated, "cases.csv"))
     b = report.read_cases_csv(os.path.join(out, "cases.csv"))
+    exact = ("sustained_lifting", "sustained_holding", "failed", "num_contacts", "episode_length")
     for column in runner.TABLE_COLUMNS:
-        np.testing.assert_array_equal(a[column], b[column], err_msg=column)
+        if a[column].dtype.kind == "f" and column not in exact:
+            np.testing.assert_allclose(a[column], b[column], rtol=1e-4, atol=1e-6, err_msg=column)
+        else:
+            np.testing.assert_array_equal(a[column], b[column], err_msg=column)
 
 
 def test_baselines_run_without_a_run(small_suite, tmp_path):
