@@ -20,6 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mjxgrasp.evaluate.stats import mass_bins  # noqa: E402
+from mjxgrasp.train.frameworks import FRAMEWORKS  # noqa: E402
 
 DPI = 120
 OBJECT_TYPES = ("box", "cylinder", "sphere")
@@ -142,9 +143,15 @@ def _save(fig: plt.Figure, out: pathlib.Path) -> str:
     return str(out)
 
 
+# one colour per name in every figure: the study's frameworks in their order, then the baselines
+_PALETTE_ORDER = (*FRAMEWORKS, "scripted", "random")
+
+
 def _colors(frameworks: list[str]) -> dict[str, tuple]:
     cmap = plt.get_cmap("tab10")
-    return {fw: cmap(i % 10) for i, fw in enumerate(frameworks)}
+    others = [fw for fw in frameworks if fw not in _PALETTE_ORDER]
+    index = {fw: i for i, fw in enumerate((*_PALETTE_ORDER, *others))}
+    return {fw: cmap(index[fw] % 10) for fw in frameworks}
 
 
 def _offsets(n: int, spread: float) -> np.ndarray:
