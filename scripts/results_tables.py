@@ -1,0 +1,141 @@
+"""Regenerate the tables of docs/RESULTS.md from eval.py's summary.json files under results/.
+
+Everything between `<!-- tables:begin -->` and `<!-- tables:end -->` in RESULTS.md is replaced
+by tables built from the summaries (no figure is typed by hand). Usage:
+
+    .venv/bin/python scripts/results_tables.py results/cpu-study docs/RESULTS.md
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+
+from mjxgrasp.evaluate import thesis
+
+BEGIN, END = "<!-- tables:begin -->", "<!-- tables:end -->"
+GROUPS = ("box", "cylinder", "sphere", "all")
+SUITES = (("suite", "the project's seeded 240 cases"), ("paper", "the thesis's own 240 cases"))
+SIGNIFICANCE = 0.01
+
+
+def _load(path: str) -> dict | None:
+    if not os.path.isfile(path):
+        return None
+    with open(path) as handle:
+        return json.load(handle)
+
+
+def _pct(rate: dict) -> str:
+    mean, se2 = rate.get("mean"), rate.get("se2")
+    if mean is None:
+        return "-"
+    return f"{100 * mean:.1f}" + (f" ± {100 * se2:.1f}" if se2 is not None else "")
+
+
+def _p(value) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value:.2g}"
+
+
+def success_table(run: dict, baselines: list[tuple[str, dict]]) -> list[str]:
+    lines = [
+        "| framework | seeds | box | cylinder | sphere | all | thesis box / cyl / sphere / all |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, f in run["frameworks"].items():
+        ref = thesis.SUCCESS.get(name, {})
+        ref_text = " / ".join(f"{ref[g]:.1f}" if g in ref else "-" for g in GROUPS)
+        cells = " | ".join(_pct(f["success"][g]) for g in GROUPS)
+        lines.append(f"| {name} | {len(f['seeds'])} | {cells} | {ref_text} |")
+    for label, summary in baselines:
+        for f in summary["frameworks"].values():
+            cells = " | ".join(_pct(f["success"][g]) for g in GROUPS)
+            lines.append(f"| *{label}* | {len(f['seeds'])} | {cells} | |")
+    return lines
+
+
+def ordering_table(run: dict) -> list[str]:
+    lines = [
+        "| ordering (x > y) | diff (pts) | p, paired over trials | p, paired over seeds | "
+        f"significant (p < {SIGNIFICANCE}, trials / seeds) | thesis p |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for t in run["t_tests"]:
+        trials, seeds = t.get("trials") or {}, t.get("seeds") or {}
+        diff = trials.get("mean_difference")
+        marks = [
+            "yes" if (d.get("p") is not None and d["p"] < SIGNIFICANCE) else "no"
+            for d in (trials, seeds)
+        ]
+        lines.append(
+            f"| {t['x']} > {t['y']} | {'-' if diff is None else f'{100 * diff:+.1f}'} | "
+            f"{_p(trials.get('p'))} | {_p(seeds.get('p'))} | {' / '.join(marks)} | "
+            f"{_p(t.get('thesis_p'))} |"
+        )
+    return lines
+
+
+def goal_lines(run: dict) -> list[str]:
+    f = run["frameworks"].get("epsdelta-full")
+    if f is None:
+        return []
+    ref = thesis.SUCCESS["epsdelta-full"]
+    out = []
+    for g in ("box", "cylinder", "sphere"):
+        mean = f["success"][g]["mean"]
+        ok = mean is not None and 100 * mean >= ref[g]
+        out.append(
+            f"- epsdelta-full {g}: {_pct(f['success'][g])} % vs thesis {ref[g]:.1f} %: "
+            f"{'met' if ok else 'not met'}"
+        )
+    sphere = f["success"]["sphere"]["mean"]
+    ok = sphere is not None and 100 * sphere >= 75.0
+    out.append(f"- epsdelta-full sphere >= 75 %: {'met' if ok else 'not met'}")
+    return out
+
+
+def build(results: str) -> str:
+    parts: list[str] = []
+    for suffix, description in SUITES:
+        run = _load(os.path.join(results, f"eval-{suffix}", "summary.json"))
+        if run is None:
+            continue
+        base = os.path.join(os.path.dirname(os.path.abspath(results)), "baselines")
+        baselines = [
+            (policy, s)
+            for policy in ("scripted", "random")
+            if (s := _load(os.path.join(base, f"{policy}-{suffix}", "summary.json")))
+        ]
+        meta = run["meta"]
+        parts += [
+            f"### Success on {description} (`{results}/eval-{suffix}`)",
+            "",
+            f"Models: {meta.get('models')} ({meta.get('trained_steps', '')}); "
+            "% sustained holding, mean over seeds ± 2 SE over seeds.",
+            "",
+            *success_table(run, baselines),
+            "",
+            *goal_lines(run),
+            "",
+            f"Orderings on {description}:",
+            "",
+            *ordering_table(run),
+            "",
+        ]
+    return "\n".join(parts)
+
+
+def main(results: str, document: str) -> None:
+    text = open(document).read()
+    if BEGIN not in text or END not in text:
+        raise SystemExit(f"{document} has no {BEGIN} ... {END} block")
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    with open(document, "w") as handle:
+        handle.write(f"{head}{BEGIN}\n{build(results)}\n{END}{tail}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2])
