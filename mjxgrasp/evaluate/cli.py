@@ -51,12 +51,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--cases",
         default=DEFAULT_CASES,
-        help="case file in the format of paper_test_cases.csv (default: configs/test_suite.csv)",
+        help="case file in the format of paper_test_cases.csv; the default is configs/test_suite.csv",
     )
     parser.add_argument("--frameworks", default=None, help="only these frameworks of the run")
     parser.add_argument("--seeds", type=int, default=4, help="models of the random baseline")
     parser.add_argument(
-        "--out", default=None, help="output folder (default: RUN/eval or runs/eval-POLICY)"
+        "--out", default=None, help="output folder; None means RUN/eval, or runs/eval-POLICY"
     )
     parser.add_argument("--physics", default="auto", choices=("auto", "mjx", "c"))
     parser.add_argument(
@@ -69,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--models-per-pass",
         type=int,
         default=None,
-        help=f"models vmapped side by side (default: {runner.MAX_ENVS_PER_PASS} episodes' worth)",
+        help=f"models vmapped side by side; None means {runner.MAX_ENVS_PER_PASS} episodes' worth",
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     return parser
