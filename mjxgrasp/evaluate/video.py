@@ -3,14 +3,16 @@
 An episode is re-run alone (one env holding its case) with the same reset and policy keys as the
 evaluation, recording the physics state after every policy step; frames are rendered offscreen
 (mjxgrasp.render) and written as a GIF at real time (one frame per 1/3 s step, the reset's end
-first). The re-run's outcome is checked against the table's row, so a video never shows an
-episode other than the one the table scored.
+first). The re-run's outcome is checked against the table's row: a one-env batch rounds the
+actor's matmuls differently, and a marginal grasp can end the other way; such a GIF's name says
+`-rerun-differs` (the table stays the authority).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import warnings
 from typing import Any
 
 import jax
@@ -112,12 +114,18 @@ def render_episodes(
         i = episode["case_index"]
         qpos, obj, held = episode_qpos(group, cases, i, episode["seed"], policy, physics, key)
         if held != episode["held"]:
-            raise RuntimeError(
-                f"re-running {episode['framework']} seed {episode['seed']} on case {i} gave "
-                f"held={held}, the evaluation {episode['held']}: the episode is not reproducible"
+            # a one-env batch rounds the actor's matmuls differently from the evaluation's batch;
+            # a marginal grasp can then end the other way: say so in the name, never hide it
+            warnings.warn(
+                f"re-running {episode['framework']} seed {episode['seed']} on case {i} alone gave "
+                f"held={held}, the evaluation held={episode['held']} (float rounding of another "
+                "batch shape); the GIF shows the re-run",
+                stacklevel=2,
             )
         frames = render_frames(obj, qpos)
-        outcome = "held" if held else "dropped"
+        outcome = ("held" if held else "dropped") + (
+            "" if held == episode["held"] else "-rerun-differs"
+        )
         name = (
             f"{episode['framework']}_seed{episode['seed']:03d}_case{i:03d}_"
             f"{episode['label']}_{outcome}.gif"
