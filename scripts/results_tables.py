@@ -4,6 +4,7 @@ Everything between `<!-- tables:begin -->` and `<!-- tables:end -->` in RESULTS.
 by tables built from the summaries (no figure is typed by hand). Usage:
 
     .venv/bin/python scripts/results_tables.py results/cpu-study docs/RESULTS.md
+    .venv/bin/python scripts/results_tables.py results/cpu-study README.md --headline
 """
 
 from __future__ import annotations
@@ -127,15 +128,32 @@ def build(results: str) -> str:
     return "\n".join(parts)
 
 
-def main(results: str, document: str) -> None:
+def headline(results: str) -> str:
+    """The success table on the project's suite only (README)."""
+    run = _load(os.path.join(results, "eval-suite", "summary.json"))
+    if run is None:
+        raise SystemExit(f"no {results}/eval-suite/summary.json")
+    base = os.path.join(os.path.dirname(os.path.abspath(results)), "baselines")
+    scripted = _load(os.path.join(base, "scripted-suite", "summary.json"))
+    lines = [
+        f"Models: {run['meta'].get('models')} ({run['meta'].get('trained_steps', '')}), the "
+        "project's 240 cases, % sustained holding ± 2 SE over seeds:",
+        "",
+        *success_table(run, [("scripted", scripted)] if scripted else []),
+    ]
+    return "\n".join(lines)
+
+
+def main(results: str, document: str, short: bool = False) -> None:
     text = open(document).read()
     if BEGIN not in text or END not in text:
         raise SystemExit(f"{document} has no {BEGIN} ... {END} block")
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
+    body = headline(results) if short else build(results)
     with open(document, "w") as handle:
-        handle.write(f"{head}{BEGIN}\n{build(results)}\n{END}{tail}")
+        handle.write(f"{head}{BEGIN}\n{body}\n{END}{tail}")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2])
+    main(sys.argv[1], sys.argv[2], short="--headline" in sys.argv[3:])
