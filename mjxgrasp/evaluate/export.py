@@ -25,10 +25,11 @@ from mjxgrasp.agent.networks import NetworkConfig, Params, init_actor
 from mjxgrasp.env.frameworks import observation_size
 from mjxgrasp.env.grasp_env import ACTION_SIZE
 from mjxgrasp.evaluate import numpy_actor
+from mjxgrasp.train.checkpoint import load_meta
 from mjxgrasp.train.frameworks import FRAMEWORKS
+from mjxgrasp.train.study import CHECKPOINT
 
 CONFIG = "config.json"
-CHECKPOINT = "checkpoint.npz"
 ACTION_RULE = "action = tanh(mean)"
 ACTION_LAYOUT = (
     "a[0:3] * max_translation_action = wrist translation step (m, wrist frame); "
@@ -189,10 +190,7 @@ def run_metadata(run_dir: str | os.PathLike) -> dict:
     meta: dict = {"source_run": os.path.abspath(run_dir), "fingerprint": config["fingerprint"]}
     path = os.path.join(run_dir, CHECKPOINT)
     if os.path.isfile(path):
-        with np.load(path, allow_pickle=False) as data:
-            if "__meta__" in data.files:
-                stored = json.loads(bytes(data["__meta__"]).decode())
-                meta["iterations_done"] = stored.get("iterations_done")
+        meta["iterations_done"] = load_meta(path).get("iterations_done")
     keys = (
         "control_hz",
         "max_translation_action",
