@@ -157,3 +157,30 @@ def test_outer_vmap_over_models_equals_separate_calls():
             np.testing.assert_array_equal(a, b)
     # the two models really differ (different objects and commands)
     assert not np.array_equal(sep[0][0], sep[1][0])
+
+
+def test_harder_contact_impedance_penetrates_less():
+    """A 0.4 kg box resting on the ground sinks less with contact_solimp (0.97, 0.995, .)."""
+    import mujoco
+
+    from mjxgrasp.scene.mjcf import SceneConfig, build_mjcf
+
+    def rest_penetration(solimp):
+        m = mujoco.MjModel.from_xml_string(
+            build_mjcf(0, SceneConfig(contact_solimp=solimp), sensors=False)
+        )
+        m.body_mass[m.body("object").id] = 0.4
+        d = mujoco.MjData(m)
+        d.qpos[m.joint("wrist_z").qposadr[0]] = 0.6  # hand well above the object
+        d.ctrl[m.actuator("wrist_z").id] = 0.6
+        for _ in range(300):
+            mujoco.mj_step(m, d)
+        ground = m.geom("ground").id
+        return -min(d.contact[i].dist for i in range(d.ncon) if ground in d.contact[i].geom)
+
+    soft, hard = rest_penetration((0.9, 0.95, 0.001)), rest_penetration((0.97, 0.995, 0.001))
+    assert 0 < hard < 0.5 * soft
+    with pytest.raises(ValueError, match="contact_solimp"):
+        SceneConfig(contact_solimp=(0.9, 1.2, 0.001))
+    with pytest.raises(ValueError, match="contact_solimp"):
+        SceneConfig(contact_solimp=(0.9, 0.95))

@@ -11,7 +11,14 @@ from mjxgrasp.agent.sac import SACConfig
 from mjxgrasp.train import cli
 from mjxgrasp.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from mjxgrasp.train.frameworks import FRAMEWORKS, parse_frameworks
-from mjxgrasp.train.study import Study, StudyConfig, config_from_dict, load_config_file, run_study
+from mjxgrasp.train.study import (
+    Study,
+    StudyConfig,
+    config_from_dict,
+    config_from_saved,
+    load_config_file,
+    run_study,
+)
 
 
 def test_framework_names_and_groups():
@@ -177,3 +184,15 @@ def test_models_sharded_over_two_devices_give_the_same_result(tmp_path):
     with np.load(tmp_path / "out.npz") as sharded:
         for i, leaf in enumerate(single):
             np.testing.assert_allclose(np.asarray(leaf), sharded[f"arr_{i}"], rtol=1e-6, atol=1e-7)
+
+
+def test_settings_added_later_keep_old_runs_fingerprints():
+    default = StudyConfig()
+    plain = default.to_dict()
+    del plain["env"]["scene"]["contact_solimp"]  # a config.json written before the setting existed
+    assert config_from_saved(plain).fingerprint() == default.fingerprint()
+    repo = os.path.join(os.path.dirname(__file__), "..", "configs", "sphere-fix.toml")
+    fix = load_config_file(repo)
+    assert fix.env.scene.contact_solimp == (0.97, 0.995, 0.001)  # a TOML list becomes a tuple
+    hash(fix.env.scene)  # still a valid static jit argument
+    assert fix.fingerprint() != dataclasses.replace(fix, env=default.env).fingerprint()

@@ -82,6 +82,9 @@ class SceneConfig:
     preshape_kp: float = 10.0
     finger_armature: float = 0.001
     hand_ground_contact: bool = True
+    # geom contact impedance (dmin, dmax, width): MuJoCo's default; a harder (0.97, 0.995, 0.001)
+    # lets squeezed grips creep less (docs/RESULTS.md, "Spheres")
+    contact_solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
 
     def __post_init__(self) -> None:
         if self.cone not in ("elliptic", "pyramidal"):
@@ -96,6 +99,12 @@ class SceneConfig:
             raise ValueError(f"condim must be 1, 3, 4 or 6, got {self.condim}")
         if not self.timestep > 0:
             raise ValueError(f"timestep must be > 0, got {self.timestep}")
+        solimp = tuple(float(v) for v in self.contact_solimp)
+        if len(solimp) != 3 or not (0 < solimp[0] <= solimp[1] < 1 and solimp[2] > 0):
+            raise ValueError(
+                "contact_solimp must be (dmin, dmax, width) with 0 < dmin <= dmax < 1 and "
+                f"width > 0, got {self.contact_solimp}"
+            )
 
 
 def _box_inertia(m: float, x: float, y: float, z: float) -> str:
@@ -284,6 +293,7 @@ def build_mjcf(obj_type: int, config: SceneConfig | None = None, sensors: bool =
     <flag eulerdamp="disable"/>
   </option>
   <visual><global offwidth="640" offheight="480"/></visual>
+  <default><geom solimp="{" ".join(f"{v:.6g}" for v in cfg.contact_solimp)}"/></default>
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.8 0.8 0.8" rgb2="0.6 0.6 0.6"
              width="256" height="256"/>

@@ -104,11 +104,27 @@ class StudyConfig:
         return _to_plain(dataclasses.asdict(self))
 
     def fingerprint(self) -> str:
-        """Hash of everything that changes results (not the chunking of the run)."""
+        """Hash of everything that changes results (not the chunking of the run).
+
+        A setting added after runs were made (FIELDS_ADDED_LATER) is hashed only when it differs
+        from the behaviour before it existed, so those runs keep their fingerprint."""
         plain = self.to_dict()
         for name in ("chunk_iters", "checkpoint_every"):
             plain.pop(name)
+        for path, before in FIELDS_ADDED_LATER.items():
+            *parents, leaf = path
+            holder = plain
+            for name in parents:
+                holder = holder[name]
+            if holder[leaf] == _to_plain(before):
+                holder.pop(leaf)
         return hashlib.sha256(json.dumps(plain, sort_keys=True).encode()).hexdigest()[:16]
+
+
+# settings added after runs had been made -> their value before they existed
+FIELDS_ADDED_LATER: dict[tuple[str, ...], Any] = {
+    ("env", "scene", "contact_solimp"): (0.9, 0.95, 0.001),
+}
 
 
 def _to_plain(value: Any) -> Any:
@@ -171,7 +187,8 @@ def config_from_dict(values: dict[str, Any], base: StudyConfig | None = None) ->
     _check_keys("sac", sac_values, SACConfig)
     env = base.env
     if scene_values:
-        env = dataclasses.replace(env, scene=dataclasses.replace(env.scene, **scene_values))
+        scene = dataclasses.replace(env.scene, **{k: _tuples(v) for k, v in scene_values.items()})
+        env = dataclasses.replace(env, scene=scene)
     if reward_values:
         env = dataclasses.replace(env, rewards=dataclasses.replace(env.rewards, **reward_values))
     env = dataclasses.replace(env, **{k: _tuples(v) for k, v in env_values.items()})

@@ -1,0 +1,136 @@
+"""Open-loop sphere grasps under physics and episode variants (issue 7's sphere investigation).
+
+Every variant runs the zero action (close until contact, scripted lift, hold; no wrist motion,
+no finger action), or a fixed `--action` for the first `--action-steps` steps, on the sphere cases of a case file and prints one line: the share of spheres
+held, lifted, and knocked over in the reset, beside the zero-error cases alone. A variant is a
+name and `field=value` overrides of `SceneConfig` (scene.*) or `EnvConfig` (env.*). Usage:
+
+    .venv/bin/python scripts/sphere_physics.py [--cases FILE] [--variant NAME:k=v,k=v ...]
+
+Without --variant the built-in list below runs (docs/RESULTS.md, "Spheres").
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxgrasp.env import cases as case_lib
+from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.scene.mjcf import SceneConfig
+from mjxgrasp.scene.objects import SPHERE
+
+DEFAULT_VARIANTS = (
+    "baseline:",
+    "condim6:scene.condim=6",
+    "mount_friction_1:scene.ground_friction=1.0",
+    "squeeze_0.5:env.contact_squeeze=0.5",
+    "finger_kp_30:scene.finger_kp=30.0",
+    "friction_1.5:scene.friction=1.5",
+    "timestep_5ms:scene.timestep=0.005",
+)
+
+
+def parse_variant(text: str) -> tuple[str, dict, dict]:
+    """'name:scene.k=v,env.k=v' -> (name, scene overrides, env overrides), values typed by field
+    (a tuple as a/b/c)."""
+    name, _, body = text.partition(":")
+    scene, env = {}, {}
+    fields = {
+        "scene": {f.name: f for f in dataclasses.fields(SceneConfig)},
+        "env": {f.name: f for f in dataclasses.fields(EnvConfig)},
+    }
+    for item in filter(None, body.split(",")):
+        key, _, value = item.partition("=")
+        group, _, field = key.partition(".")
+        if group not in fields or field not in fields[group]:
+            raise SystemExit(
+                f"unknown override {key!r}: use scene.<SceneConfig field> or env.<...>"
+            )
+        default = getattr(SceneConfig() if group == "scene" else EnvConfig(), field)
+        if isinstance(default, bool):
+            typed = value == "true"
+        elif isinstance(default, tuple):  # a/b/c
+            typed = tuple(float(v) for v in value.split("/"))
+        else:
+            typed = type(default)(value)
+        (scene if group == "scene" else env)[field] = typed
+    return name, scene, env
+
+
+def run_variant(
+    cases: case_lib.GraspCase,
+    scene: dict,
+    env_overrides: dict,
+    action: np.ndarray | None = None,
+    action_steps: int = 0,
+) -> dict[str, float]:
+    """Open-loop episodes on `cases` (spheres): `action` for the first `action_steps` policy
+    steps, zero after; shares held / lifted / reset-unstable."""
+    n = cases.num_cases
+    config = EnvConfig(num_envs=n, physics="c", scene=SceneConfig(**scene), **env_overrides)
+    env = GraspRefineEnv(config, types=cases.object_type)
+    batch = case_lib.to_jax(cases)
+
+    @jax.jit
+    def run():
+        state = env.reset_to_case(jax.random.key(0), batch)
+        scripted = jnp.zeros(env.action_size) if action is None else jnp.asarray(action)
+
+        def body(s, t):
+            a = jnp.where(t < action_steps, scripted, 0.0)
+            return env.step(s, jnp.broadcast_to(a, (n, env.action_size))), None
+
+        state, _ = jax.lax.scan(body, state, jnp.arange(env.config.episode_length))
+        return state.info
+
+    info = jax.device_get(run())
+    zero = cases.trans_l2_error < 1e-9
+    held = np.asarray(info["sustained_holding"], bool)
+    return {
+        "held": held.mean(),
+        "lifted": np.asarray(info["sustained_lifting"], bool).mean(),
+        "reset_unstable": np.asarray(info["reset_unstable"], bool).mean(),
+        "held_zero_error": held[zero].mean() if zero.any() else float("nan"),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", default="configs/test_suite.csv")
+    parser.add_argument("--variant", action="append", help="name:scene.k=v,env.k=v (repeatable)")
+    parser.add_argument(
+        "--action", help="9 comma-separated values in [-1, 1] for the first --action-steps steps"
+    )
+    parser.add_argument("--action-steps", type=int, default=0)
+    args = parser.parse_args()
+    action = None if args.action is None else np.array([float(v) for v in args.action.split(",")])
+    if action is not None and (action.shape != (9,) or np.abs(action).max() > 1):
+        raise SystemExit(f"--action needs 9 values in [-1, 1], got {args.action!r}")
+    all_cases = case_lib.load_cases(args.cases)
+    spheres = jax.tree.map(
+        lambda a: a[all_cases.object_type == SPHERE] if np.ndim(a) else a, all_cases
+    )
+    what = (
+        "zero action" if action is None else f"action {args.action} for {args.action_steps} steps"
+    )
+    print(f"{spheres.num_cases} sphere cases from {args.cases}, {what}", flush=True)
+    for text in args.variant or DEFAULT_VARIANTS:
+        name, scene, env = parse_variant(text)
+        start = time.time()
+        r = run_variant(spheres, scene, env, action, args.action_steps)
+        print(
+            f"variant={name} held={100 * r['held']:.1f}% lifted={100 * r['lifted']:.1f}% "
+            f"held_zero_error={100 * r['held_zero_error']:.0f}% "
+            f"reset_unstable={100 * r['reset_unstable']:.1f}% ({time.time() - start:.0f} s)",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
