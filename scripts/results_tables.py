@@ -5,14 +5,19 @@ by tables built from the summaries (no figure is typed by hand). Usage:
 
     .venv/bin/python scripts/results_tables.py results/cpu-study docs/RESULTS.md
     .venv/bin/python scripts/results_tables.py results/cpu-study README.md --headline
+    .venv/bin/python scripts/results_tables.py results/cpu-study-no-slip-off docs/RESULTS.md \
+        --baselines results/baselines-no-slip-off --block no-slip-off
+
+Baselines (scripted, random) come from `--baselines` (default: `baselines` beside RESULTS); with
+`--block NAME` the markers are `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->`.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
-import sys
 
 from mjxgrasp.evaluate import thesis
 
@@ -97,13 +102,12 @@ def goal_lines(run: dict) -> list[str]:
     return out
 
 
-def build(results: str) -> str:
+def build(results: str, base: str) -> str:
     parts: list[str] = []
     for suffix, description in SUITES:
         run = _load(os.path.join(results, f"eval-{suffix}", "summary.json"))
         if run is None:
             continue
-        base = os.path.join(os.path.dirname(os.path.abspath(results)), "baselines")
         baselines = [
             (policy, s)
             for policy in ("scripted", "random")
@@ -128,12 +132,11 @@ def build(results: str) -> str:
     return "\n".join(parts)
 
 
-def headline(results: str) -> str:
+def headline(results: str, base: str) -> str:
     """The success table on the project's suite only (README)."""
     run = _load(os.path.join(results, "eval-suite", "summary.json"))
     if run is None:
         raise SystemExit(f"no {results}/eval-suite/summary.json")
-    base = os.path.join(os.path.dirname(os.path.abspath(results)), "baselines")
     scripted = _load(os.path.join(base, "scripted-suite", "summary.json"))
     lines = [
         f"Models: {run['meta'].get('models')} ({run['meta'].get('trained_steps', '')}), the "
@@ -144,16 +147,28 @@ def headline(results: str) -> str:
     return "\n".join(lines)
 
 
-def main(results: str, document: str, short: bool = False) -> None:
-    text = open(document).read()
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f"{document} has no {BEGIN} ... {END} block")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    body = headline(results) if short else build(results)
-    with open(document, "w") as handle:
-        handle.write(f"{head}{BEGIN}\n{body}\n{END}{tail}")
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("results", help="folder with eval-suite/ and eval-paper/")
+    parser.add_argument("document", help="markdown file with the marker block")
+    parser.add_argument("--headline", action="store_true", help="the README's short table")
+    parser.add_argument("--baselines", default=None, help="folder of the baselines' eval outputs")
+    parser.add_argument("--block", default="", help="name of the marker block")
+    args = parser.parse_args()
+    base = args.baselines or os.path.join(
+        os.path.dirname(os.path.abspath(args.results)), "baselines"
+    )
+    suffix = f" {args.block}" if args.block else ""
+    begin, end = BEGIN.replace(" -->", f"{suffix} -->"), END.replace(" -->", f"{suffix} -->")
+    text = open(args.document).read()
+    if begin not in text or end not in text:
+        raise SystemExit(f"{args.document} has no {begin} ... {end} block")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    body = headline(args.results, base) if args.headline else build(args.results, base)
+    with open(args.document, "w") as handle:
+        handle.write(f"{head}{begin}\n{body}\n{end}{tail}")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2], short="--headline" in sys.argv[3:])
+    main()

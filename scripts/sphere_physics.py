@@ -2,7 +2,8 @@
 
 Every variant runs the zero action (close until contact, scripted lift, hold; no wrist motion,
 no finger action), or a fixed `--action` for the first `--action-steps` steps, on the sphere cases of a case file and prints one line: the share of spheres
-held, lifted, and knocked over in the reset, beside the zero-error cases alone. A variant is a
+held, lifted, and knocked over in the reset, beside the zero-error cases alone (with
+--all-types also the cuboids and cylinders held). A variant is a
 name and `field=value` overrides of `SceneConfig` (scene.*) or `EnvConfig` (env.*). Usage:
 
     .venv/bin/python scripts/sphere_physics.py [--cases FILE] [--variant NAME:k=v,k=v ...]
@@ -25,14 +26,23 @@ from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
 from mjxgrasp.scene.mjcf import SceneConfig
 from mjxgrasp.scene.objects import SPHERE
 
+NO_SLIP_OFF = "scene.noslip_iterations=0"  # the physics before the no-slip fix
 DEFAULT_VARIANTS = (
-    "baseline:",
-    "condim6:scene.condim=6",
-    "mount_friction_1:scene.ground_friction=1.0",
-    "squeeze_0.5:env.contact_squeeze=0.5",
-    "finger_kp_30:scene.finger_kp=30.0",
-    "friction_1.5:scene.friction=1.5",
-    "timestep_5ms:scene.timestep=0.005",
+    f"no_slip_off:{NO_SLIP_OFF}",
+    f"no_slip_off+condim_6:{NO_SLIP_OFF},scene.condim=6",
+    f"no_slip_off+pyramidal_cone:{NO_SLIP_OFF},scene.cone=pyramidal",
+    f"no_slip_off+timestep_5ms:{NO_SLIP_OFF},scene.timestep=0.005",
+    f"no_slip_off+friction_1.5:{NO_SLIP_OFF},scene.friction=1.5",
+    f"no_slip_off+mount_friction_1:{NO_SLIP_OFF},scene.ground_friction=1.0",
+    f"no_slip_off+squeeze_0.5:{NO_SLIP_OFF},env.contact_squeeze=0.5",
+    f"no_slip_off+squeeze_1.0:{NO_SLIP_OFF},env.contact_squeeze=1.0",
+    f"no_slip_off+finger_kp_30:{NO_SLIP_OFF},scene.finger_kp=30.0",
+    f"no_slip_off+flexure_kp_30:{NO_SLIP_OFF},scene.flexure_kp=30.0",
+    f"no_slip_off+solimp_0.97_0.995:{NO_SLIP_OFF},scene.contact_solimp=0.97/0.995/0.001",
+    "no_slip_1:scene.noslip_iterations=1",
+    "no_slip_3 (the default):",
+    "no_slip_10:scene.noslip_iterations=10",
+    "no_slip_3+solimp_0.97_0.995:scene.contact_solimp=0.97/0.995/0.001",
 )
 
 
@@ -90,14 +100,19 @@ def run_variant(
         return state.info
 
     info = jax.device_get(run())
-    zero = cases.trans_l2_error < 1e-9
+    sphere = cases.object_type == SPHERE
+    zero = sphere & (cases.trans_l2_error < 1e-9)
     held = np.asarray(info["sustained_holding"], bool)
-    return {
-        "held": held.mean(),
-        "lifted": np.asarray(info["sustained_lifting"], bool).mean(),
-        "reset_unstable": np.asarray(info["reset_unstable"], bool).mean(),
+    result = {
+        "held": held[sphere].mean(),
+        "lifted": np.asarray(info["sustained_lifting"], bool)[sphere].mean(),
+        "reset_unstable": np.asarray(info["reset_unstable"], bool)[sphere].mean(),
         "held_zero_error": held[zero].mean() if zero.any() else float("nan"),
     }
+    for t, name in enumerate(case_lib.OBJECT_TYPES):
+        if t != SPHERE and (cases.object_type == t).any():
+            result[f"held_{name}"] = held[cases.object_type == t].mean()
+    return result
 
 
 def main() -> None:
@@ -108,18 +123,20 @@ def main() -> None:
         "--action", help="9 comma-separated values in [-1, 1] for the first --action-steps steps"
     )
     parser.add_argument("--action-steps", type=int, default=0)
+    parser.add_argument(
+        "--all-types", action="store_true", help="also run the cuboids and cylinders"
+    )
     args = parser.parse_args()
     action = None if args.action is None else np.array([float(v) for v in args.action.split(",")])
     if action is not None and (action.shape != (9,) or np.abs(action).max() > 1):
         raise SystemExit(f"--action needs 9 values in [-1, 1], got {args.action!r}")
     all_cases = case_lib.load_cases(args.cases)
-    spheres = jax.tree.map(
-        lambda a: a[all_cases.object_type == SPHERE] if np.ndim(a) else a, all_cases
-    )
+    keep = np.ones(all_cases.num_cases, bool) if args.all_types else all_cases.object_type == SPHERE
+    spheres = jax.tree.map(lambda a: a[keep] if np.ndim(a) else a, all_cases)
     what = (
         "zero action" if action is None else f"action {args.action} for {args.action_steps} steps"
     )
-    print(f"{spheres.num_cases} sphere cases from {args.cases}, {what}", flush=True)
+    print(f"{spheres.num_cases} cases from {args.cases}, {what}", flush=True)
     for text in args.variant or DEFAULT_VARIANTS:
         name, scene, env = parse_variant(text)
         start = time.time()
@@ -127,7 +144,13 @@ def main() -> None:
         print(
             f"variant={name} held={100 * r['held']:.1f}% lifted={100 * r['lifted']:.1f}% "
             f"held_zero_error={100 * r['held_zero_error']:.0f}% "
-            f"reset_unstable={100 * r['reset_unstable']:.1f}% ({time.time() - start:.0f} s)",
+            f"reset_unstable={100 * r['reset_unstable']:.1f}% "
+            + "".join(
+                f"{k}={100 * v:.1f}% "
+                for k, v in r.items()
+                if k.startswith("held_") and k != "held_zero_error"
+            )
+            + f"({time.time() - start:.0f} s)",
             flush=True,
         )
 

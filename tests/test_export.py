@@ -18,13 +18,16 @@ from mjxgrasp.agent.sac import SACConfig, learner_init
 from mjxgrasp.evaluate import numpy_actor
 from mjxgrasp.evaluate.export import (
     export_actors,
+    exported_study_config,
     load_exported_actors,
     load_run_actors,
     run_metadata,
 )
 from mjxgrasp.evaluate.numpy_actor import NumpyActor
+from mjxgrasp.scene.mjcf import SceneConfig
 from mjxgrasp.train.checkpoint import save_checkpoint
 from mjxgrasp.train.loop import TrainState
+from mjxgrasp.train.study import StudyConfig
 
 OBS_SIZES = {"epsdelta-full": 70, "epsdelta-none": 7}  # contact 'full' and 'none'
 SEEDS = np.array([7, 3])  # out of order on purpose: exports come back sorted by seed
@@ -341,3 +344,20 @@ def test_load_exported_errors(exported, tmp_path):
     np.savez(target, **{**arrays, "trunk_1_w": arrays["trunk_1_w"][:, :128]})
     with pytest.raises(ValueError, match="trunk_1 has weight"):
         load_exported_actors(out)
+
+
+def test_exported_study_config_follows_the_run(actors, tmp_path):
+    scene = dataclasses.replace(SceneConfig(), noslip_iterations=1)
+    config = StudyConfig(seeds=2, env=dataclasses.replace(StudyConfig().env, scene=scene))
+    run = tmp_path / "run"
+    os.makedirs(run)
+    with open(run / "config.json", "w") as handle:
+        json.dump({"config": config.to_dict(), "fingerprint": config.fingerprint()}, handle)
+    export_actors(actors, tmp_path / "new", run_metadata(run))
+    assert exported_study_config(tmp_path / "new") == config
+    # an export made before the config was recorded: the physics as it was then
+    export_actors(actors, tmp_path / "old", {"note": "old"})
+    with pytest.warns(UserWarning, match="no study_config"):
+        old = exported_study_config(tmp_path / "old")
+    assert old.env.scene.noslip_iterations == 0
+    assert old.env.scene.contact_solimp == (0.9, 0.95, 0.001)

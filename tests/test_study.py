@@ -1,6 +1,8 @@
 """The study driver: framework names, CLI errors, checkpoints, and resume to the same result."""
 
 import dataclasses
+import hashlib
+import json
 import os
 
 import jax
@@ -188,11 +190,26 @@ def test_models_sharded_over_two_devices_give_the_same_result(tmp_path):
 
 def test_settings_added_later_keep_old_runs_fingerprints():
     default = StudyConfig()
+    # a config.json written before contact_solimp and noslip_iterations existed
     plain = default.to_dict()
-    del plain["env"]["scene"]["contact_solimp"]  # a config.json written before the setting existed
-    assert config_from_saved(plain).fingerprint() == default.fingerprint()
-    repo = os.path.join(os.path.dirname(__file__), "..", "configs", "sphere-fix.toml")
-    fix = load_config_file(repo)
-    assert fix.env.scene.contact_solimp == (0.97, 0.995, 0.001)  # a TOML list becomes a tuple
-    hash(fix.env.scene)  # still a valid static jit argument
-    assert fix.fingerprint() != dataclasses.replace(fix, env=default.env).fingerprint()
+    for name in ("contact_solimp", "noslip_iterations"):
+        del plain["env"]["scene"][name]
+    old = config_from_saved(plain)
+    assert old.env.scene.noslip_iterations == 0  # as it ran then, not today's default 3
+    assert old.env.scene.contact_solimp == (0.9, 0.95, 0.001)
+    # its fingerprint is the one the code of the time computed: the hash without those keys
+    for name in ("chunk_iters", "checkpoint_every"):
+        plain.pop(name)
+    then = hashlib.sha256(json.dumps(plain, sort_keys=True).encode()).hexdigest()[:16]
+    assert old.fingerprint() == then != default.fingerprint()
+    repo = os.path.join(os.path.dirname(__file__), "..", "configs", "no-slip-off.toml")
+    assert load_config_file(repo).fingerprint() == old.fingerprint()
+
+
+def test_tuple_settings_from_toml(tmp_path):
+    path = tmp_path / "solimp.toml"
+    path.write_text("[env.scene]\ncontact_solimp = [0.97, 0.995, 0.001]\n")
+    config = load_config_file(str(path))
+    assert config.env.scene.contact_solimp == (0.97, 0.995, 0.001)  # a TOML list becomes a tuple
+    hash(config.env.scene)  # still a valid static jit argument
+    assert config.fingerprint() != StudyConfig().fingerprint()

@@ -115,8 +115,8 @@ def _groups(args: argparse.Namespace) -> tuple[list[runner.ModelGroup], dict]:
         if done < total:
             info["note"] = "the run is not finished: these are intermediate models"
     else:
-        config = StudyConfig()
         actors = export.load_exported_actors(args.actors)
+        config = export.exported_study_config(args.actors)
         info["actors"] = args.actors
     if args.frameworks:
         wanted = parse_frameworks(args.frameworks)

@@ -16,6 +16,7 @@ import json
 import os
 import re
 import tempfile
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -27,7 +28,7 @@ from mjxgrasp.env.grasp_env import ACTION_SIZE
 from mjxgrasp.evaluate import numpy_actor
 from mjxgrasp.train.checkpoint import load_meta
 from mjxgrasp.train.frameworks import FRAMEWORKS
-from mjxgrasp.train.study import CHECKPOINT
+from mjxgrasp.train.study import CHECKPOINT, FIELDS_ADDED_LATER, StudyConfig, config_from_saved
 
 CONFIG = "config.json"
 ACTION_RULE = "action = tanh(mean)"
@@ -94,6 +95,7 @@ def _read_config(run_dir: str) -> dict:
         "hidden": hidden,
         "fingerprint": document.get("fingerprint"),
         "env": config.get("env", {}),
+        "study_config": config,
     }
 
 
@@ -181,13 +183,18 @@ def load_run_actors(run_dir: str | os.PathLike) -> dict[str, tuple[np.ndarray, P
 def run_metadata(run_dir: str | os.PathLike) -> dict:
     """What a controller needs to know about the run an export came from (for `export_actors`).
 
-    The run's path, config fingerprint and training progress, and the env's control rate,
-    observation bounds and action scales.
+    The run's path, config fingerprint and training progress, the env's control rate,
+    observation bounds and action scales, and the run's whole config (`study_config`, what
+    `exported_study_config` rebuilds the evaluation's physics and episode from).
     """
     run_dir = os.fspath(run_dir)
     config = _read_config(run_dir)
     env = config["env"]
-    meta: dict = {"source_run": os.path.abspath(run_dir), "fingerprint": config["fingerprint"]}
+    meta: dict = {
+        "source_run": os.path.abspath(run_dir),
+        "fingerprint": config["fingerprint"],
+        "study_config": config["study_config"],
+    }
     path = os.path.join(run_dir, CHECKPOINT)
     if os.path.isfile(path):
         meta["iterations_done"] = load_meta(path).get("iterations_done")
@@ -343,6 +350,41 @@ def export_actors(
     _atomic_write(copy, lambda stream: stream.write(code))
     paths.append(copy)
     return paths
+
+
+def exported_study_config(actors_dir: str | os.PathLike) -> StudyConfig:
+    """The training config of an export (from its first model file's `study_config` meta).
+
+    An export without one predates that entry and every setting added since (the study's
+    FIELDS_ADDED_LATER): it is rebuilt from the defaults with those settings as they were then,
+    with a warning."""
+    actors_dir = os.fspath(actors_dir)
+    for framework in FRAMEWORKS:
+        folder = os.path.join(actors_dir, framework)
+        names = (
+            sorted(n for n in os.listdir(folder) if _SEED_FILE.fullmatch(n))
+            if (os.path.isdir(folder))
+            else []
+        )
+        if names:
+            meta = numpy_actor.read_model_file(os.path.join(folder, names[0]))[2]
+            break
+    else:
+        raise ValueError(f"no exported actors in {actors_dir}")
+    if "study_config" in meta:
+        return config_from_saved(meta["study_config"])
+    plain = StudyConfig().to_dict()
+    for path in FIELDS_ADDED_LATER:
+        holder = plain
+        for name in path[:-1]:
+            holder = holder[name]
+        holder.pop(path[-1])
+    warnings.warn(
+        f"{actors_dir} has no study_config (an export made before it was recorded): evaluating "
+        "with the default config and the settings added since as they were then",
+        stacklevel=2,
+    )
+    return config_from_saved(plain)
 
 
 def load_exported_actors(actors_dir: str | os.PathLike) -> dict[str, tuple[np.ndarray, Params]]:

@@ -9,6 +9,8 @@ while tracing (physics.cholesky), which cures the batched-LAPACK hang seen on th
 
 from __future__ import annotations
 
+import warnings
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -43,6 +45,13 @@ class MjxPhysics(Physics):
 
     def __init__(self, config, batch_size, types=None):
         super().__init__(config, batch_size, types)
+        if self.config.noslip_iterations > 0:
+            warnings.warn(
+                f"noslip_iterations={self.config.noslip_iterations} is ignored by MJX (it has no "
+                "no-slip solver): grasps creep as in docs/RESULTS.md 'Spheres', so results differ "
+                "from the MuJoCo C back-end",
+                stacklevel=2,
+            )
         self.mx = {}
         self.dtemplate = {}
         self.layout = {}

@@ -64,6 +64,9 @@ class SceneConfig:
     solver: str = "Newton"  # or "CG" (MuJoCo and MJX names)
     iterations: int = 6
     ls_iterations: int = 8
+    # MuJoCo's no-slip post-solver (C engine only; MJX has none): without it the soft contacts let
+    # a squeezed object creep out of the grip (docs/RESULTS.md, "Spheres"); 0 = off
+    noslip_iterations: int = 3
     integrator: str = "implicitfast"
     # wrist PD (slides N/m, hinges N m/rad); armature in kg resp. kg m^2
     wrist_kp_lin: float = 2000.0
@@ -97,6 +100,8 @@ class SceneConfig:
             raise ValueError(f"solver must be 'Newton' or 'CG', got {self.solver!r}")
         if self.condim not in (1, 3, 4, 6):
             raise ValueError(f"condim must be 1, 3, 4 or 6, got {self.condim}")
+        if self.noslip_iterations < 0:
+            raise ValueError(f"noslip_iterations must be >= 0, got {self.noslip_iterations}")
         if not self.timestep > 0:
             raise ValueError(f"timestep must be > 0, got {self.timestep}")
         solimp = tuple(float(v) for v in self.contact_solimp)
@@ -289,7 +294,8 @@ def build_mjcf(obj_type: int, config: SceneConfig | None = None, sensors: bool =
     return f"""<mujoco model="reflex_{TYPE_NAMES[obj_type]}">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
   <option timestep="{cfg.timestep}" cone="{cone}" solver="{cfg.solver}" iterations="{cfg.iterations}"
-          ls_iterations="{cfg.ls_iterations}" integrator="{_INTEGRATOR_XML[cfg.integrator]}">
+          ls_iterations="{cfg.ls_iterations}" noslip_iterations="{cfg.noslip_iterations}"
+          integrator="{_INTEGRATOR_XML[cfg.integrator]}">
     <flag eulerdamp="disable"/>
   </option>
   <visual><global offwidth="640" offheight="480"/></visual>

@@ -124,6 +124,7 @@ class StudyConfig:
 # settings added after runs had been made -> their value before they existed
 FIELDS_ADDED_LATER: dict[tuple[str, ...], Any] = {
     ("env", "scene", "contact_solimp"): (0.9, 0.95, 0.001),
+    ("env", "scene", "noslip_iterations"): 0,
 }
 
 
@@ -216,7 +217,17 @@ def _rebuild(cls: type, values: dict[str, Any], where: str) -> Any:
 
 
 def config_from_saved(plain: dict[str, Any]) -> StudyConfig:
-    """The StudyConfig of a run from its config.json's "config" entry (`StudyConfig.to_dict`)."""
+    """The StudyConfig of a run from its config.json's "config" entry (`StudyConfig.to_dict`).
+
+    A setting the file predates (FIELDS_ADDED_LATER) takes its value from before it existed,
+    not today's default, so an old run is rebuilt as it ran."""
+    plain = json.loads(json.dumps(plain))
+    for path, before in FIELDS_ADDED_LATER.items():
+        *parents, leaf = path
+        holder = plain
+        for name in parents:
+            holder = holder.setdefault(name, {})
+        holder.setdefault(leaf, _to_plain(before))
     return _rebuild(StudyConfig, plain, "config")
 
 
