@@ -13,9 +13,9 @@ from mjxgrasp.scene import sample_object_params
 B = 30  # 10 per type
 
 
-def grasp_outcomes(backend: str, seed: int = 1, opened: bool = True) -> dict:
+def grasp_outcomes(backend: str, seed: int = 1, opened: bool = True, config=None) -> dict:
     """Closed (and, if `opened`, open-finger) scripted grasps of 30 random objects."""
-    ph = make_physics(None, B, backend)
+    ph = make_physics(config, B, backend)
     obj = sample_object_params(jax.random.PRNGKey(seed), ph.types)
     goal = object_ground_truth(ph, obj)
     run = jax.jit(lambda o, g, c: scripted_grasp(ph, o, g, close=c))

@@ -11,17 +11,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mjxgrasp.scene.mjcf import SceneConfig
 from tests._physics_common import grasp_outcomes
+
+# MJX has no no-slip solver: both back-ends run without it, so they simulate the same model
+SAME_PHYSICS = SceneConfig(noslip_iterations=0)
 
 
 @pytest.fixture(scope="module")
 def mjx_grasps():
-    return grasp_outcomes("mjx", opened=False)
+    return grasp_outcomes("mjx", opened=False, config=SAME_PHYSICS)
 
 
 @pytest.fixture(scope="module")
 def c_grasps():
-    return grasp_outcomes("c", opened=False)
+    return grasp_outcomes("c", opened=False, config=SAME_PHYSICS)
 
 
 @pytest.mark.slow

@@ -43,3 +43,15 @@ def test_mjx_outer_vmap_over_models_equals_separate_calls(box_physics):
                 np.testing.assert_array_equal(a, b)
     assert not np.allclose(sep[0][0], sep[1][0])
     assert jnp.isfinite(jnp.asarray(vm[0][0])).all()
+
+
+def test_mjx_says_it_ignores_the_no_slip_solver():
+    import warnings
+
+    from mjxgrasp.scene.mjcf import SceneConfig
+
+    with pytest.warns(UserWarning, match="noslip_iterations=3 is ignored by MJX"):
+        make_physics(None, 2, "mjx", types=np.zeros(2, np.int32))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        make_physics(SceneConfig(noslip_iterations=0), 2, "mjx", types=np.zeros(2, np.int32))
