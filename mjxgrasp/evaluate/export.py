@@ -361,11 +361,8 @@ def exported_study_config(actors_dir: str | os.PathLike) -> StudyConfig:
     actors_dir = os.fspath(actors_dir)
     for framework in FRAMEWORKS:
         folder = os.path.join(actors_dir, framework)
-        names = (
-            sorted(n for n in os.listdir(folder) if _SEED_FILE.fullmatch(n))
-            if (os.path.isdir(folder))
-            else []
-        )
+        names = sorted(os.listdir(folder)) if os.path.isdir(folder) else []
+        names = [n for n in names if _SEED_FILE.fullmatch(n)]
         if names:
             meta = numpy_actor.read_model_file(os.path.join(folder, names[0]))[2]
             break
