@@ -275,6 +275,9 @@ def main() -> None:
     p.add_argument("--timestep", type=float, default=SceneConfig.timestep)
     p.add_argument("--cone", default=SceneConfig.cone)
     p.add_argument("--solver", default=SceneConfig.solver)
+    p.add_argument(
+        "--noslip", type=int, default=SceneConfig.noslip_iterations, help="no-slip iterations"
+    )
     p.add_argument("--sweep", action="store_true", help="dt / cone sweep of scripted grasps")
     p.add_argument("--sweep-dt", type=float, nargs="+", default=[0.002, 0.005, 0.01])
     p.add_argument("--sweep-cone", nargs="+", default=["elliptic", "pyramidal"])
@@ -282,18 +285,27 @@ def main() -> None:
     p.add_argument("--vmap", action="store_true", help="outer-vmap methods of the c back-end")
     a = p.parse_args()
     if a.vmap:
-        vmap_methods(SceneConfig(timestep=a.timestep, cone=a.cone, solver=a.solver))
+        vmap_methods(
+            SceneConfig(
+                timestep=a.timestep, cone=a.cone, solver=a.solver, noslip_iterations=a.noslip
+            )
+        )
         return
     if a.profile:
-        profile(SceneConfig(timestep=a.timestep, cone=a.cone, solver=a.solver))
+        profile(
+            SceneConfig(
+                timestep=a.timestep, cone=a.cone, solver=a.solver, noslip_iterations=a.noslip
+            )
+        )
         return
     if a.sweep:
         sweep(a.sweep_dt, a.sweep_cone, a.solver)
         return
-    cfg = SceneConfig(timestep=a.timestep, cone=a.cone, solver=a.solver)
+    cfg = SceneConfig(timestep=a.timestep, cone=a.cone, solver=a.solver, noslip_iterations=a.noslip)
     src_ph, src, held = holding_states(cfg)
     print(
-        f"# dt={a.timestep} cone={a.cone} solver={a.solver} source grasps held={held.sum()}/30",
+        f"# dt={a.timestep} cone={a.cone} solver={a.solver} noslip={a.noslip} "
+        f"source grasps held={held.sum()}/30",
         flush=True,
     )
     for t, name in enumerate(("box", "cylinder", "sphere")):
