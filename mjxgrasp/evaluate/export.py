@@ -28,7 +28,7 @@ from mjxgrasp.env.grasp_env import ACTION_SIZE
 from mjxgrasp.evaluate import numpy_actor
 from mjxgrasp.train.checkpoint import load_meta
 from mjxgrasp.train.frameworks import FRAMEWORKS
-from mjxgrasp.train.study import CHECKPOINT, FIELDS_ADDED_LATER, StudyConfig, config_from_saved
+from mjxgrasp.train.study import CHECKPOINT, StudyConfig, config_from_saved, without_added_fields
 
 CONFIG = "config.json"
 ACTION_RULE = "action = tanh(mean)"
@@ -370,18 +370,12 @@ def exported_study_config(actors_dir: str | os.PathLike) -> StudyConfig:
         raise ValueError(f"no exported actors in {actors_dir}")
     if "study_config" in meta:
         return config_from_saved(meta["study_config"])
-    plain = StudyConfig().to_dict()
-    for path in FIELDS_ADDED_LATER:
-        holder = plain
-        for name in path[:-1]:
-            holder = holder[name]
-        holder.pop(path[-1])
     warnings.warn(
         f"{actors_dir} has no study_config (an export made before it was recorded): evaluating "
         "with the default config and the settings added since as they were then",
         stacklevel=2,
     )
-    return config_from_saved(plain)
+    return config_from_saved(without_added_fields(StudyConfig().to_dict()))
 
 
 def load_exported_actors(actors_dir: str | os.PathLike) -> dict[str, tuple[np.ndarray, Params]]:

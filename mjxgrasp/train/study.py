@@ -112,12 +112,9 @@ class StudyConfig:
         for name in ("chunk_iters", "checkpoint_every"):
             plain.pop(name)
         for path, before in FIELDS_ADDED_LATER.items():
-            *parents, leaf = path
-            holder = plain
-            for name in parents:
-                holder = holder[name]
-            if holder[leaf] == _to_plain(before):
-                holder.pop(leaf)
+            holder = _parent(plain, path)
+            if holder[path[-1]] == _to_plain(before):
+                holder.pop(path[-1])
         return hashlib.sha256(json.dumps(plain, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -126,6 +123,21 @@ FIELDS_ADDED_LATER: dict[tuple[str, ...], Any] = {
     ("env", "scene", "contact_solimp"): (0.9, 0.95, 0.001),
     ("env", "scene", "noslip_iterations"): 0,
 }
+
+
+def _parent(plain: dict[str, Any], path: tuple[str, ...]) -> dict[str, Any]:
+    """The dict holding `path`'s last key in a nested plain config (made where missing)."""
+    for name in path[:-1]:
+        plain = plain.setdefault(name, {})
+    return plain
+
+
+def without_added_fields(plain: dict[str, Any]) -> dict[str, Any]:
+    """A copy of a plain config as written before FIELDS_ADDED_LATER existed."""
+    plain = json.loads(json.dumps(plain))
+    for path in FIELDS_ADDED_LATER:
+        _parent(plain, path).pop(path[-1], None)
+    return plain
 
 
 def _to_plain(value: Any) -> Any:
@@ -223,11 +235,7 @@ def config_from_saved(plain: dict[str, Any]) -> StudyConfig:
     not today's default, so an old run is rebuilt as it ran."""
     plain = json.loads(json.dumps(plain))
     for path, before in FIELDS_ADDED_LATER.items():
-        *parents, leaf = path
-        holder = plain
-        for name in parents:
-            holder = holder.setdefault(name, {})
-        holder.setdefault(leaf, _to_plain(before))
+        _parent(plain, path).setdefault(path[-1], _to_plain(before))
     return _rebuild(StudyConfig, plain, "config")
 
 
