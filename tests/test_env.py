@@ -177,6 +177,30 @@ def test_binary_reward_pays_one_at_the_end_of_a_held_episode(zero_vs_open):
     assert np.all(binary[:, 1] == 0.0)
 
 
+def test_holding_weight_pays_each_lift_and_hold_step_the_object_is_up():
+    """The reward added for holding (not the thesis's): nothing in refine or after a drop."""
+    rewards = fw.RewardConfig(holding_weight=0.5)
+    config = EnvConfig(num_envs=2, physics="c", rewards=rewards)
+    env = Jitted(GraspRefineEnv(config, types=np.array([0, 0])))
+    opening = jnp.zeros((2, 9)).at[1, 6:].set(-1.0)
+    state = env.reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
+    holding, total, epsdelta = [], [], []
+    for _ in range(config.episode_length):
+        state = env.step(state, opening)
+        holding.append(np.asarray(state.metrics["reward_holding"]))
+        total.append(np.asarray(state.reward))
+        epsdelta.append(np.asarray(state.metrics["reward_framework_epsdelta"]))
+    holding, total = np.array(holding), np.array(total)
+    assert np.asarray(state.info["sustained_holding"]).tolist() == [True, False]
+    assert np.all(holding[: config.refine_steps] == 0.0)
+    # the holder is up from early in the lift to the end; the opened hand never lifts it
+    assert np.all(holding[-config.hold_steps - 2 :, 0] == 0.5)
+    assert np.all(holding[:, 1] == 0.0)
+    np.testing.assert_allclose(total, np.array(epsdelta), rtol=1e-6)
+    eps = np.array(epsdelta) - holding
+    assert np.all(eps[-config.hold_steps :, 0] > 0.0)  # the metrics' part is still paid
+
+
 def test_blown_up_simulation_is_contained(cuboid_env):
     """A NaN in env 0's physics state: no NaN reaches obs or reward, env 0 is marked failed."""
     env = cuboid_env

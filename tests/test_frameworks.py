@@ -87,6 +87,23 @@ def test_reward_frameworks_equal_their_formulas():
     assert float(F.reward_terms("delta", 0, 0, -3.0, 0)["total"]) == 0.0
 
 
+def test_holding_term_adds_to_every_framework_only_when_weighted():
+    eps_f, eps_tau, delta = 0.35, 0.012, 6.0
+    weighted = F.RewardConfig(holding_weight=0.8)
+    for name in F.REWARD_FRAMEWORKS:
+        plain = float(F.reward_terms(name, eps_f, eps_tau, delta, 0.0)["total"])
+        # the thesis's weight 0 pays nothing for holding
+        held = F.reward_terms(name, eps_f, eps_tau, delta, 0.0, holding=1.0)
+        assert float(held["total"]) == pytest.approx(plain)
+        terms = F.reward_terms(name, eps_f, eps_tau, delta, 0.0, weighted, holding=1.0)
+        assert float(terms["total"]) == pytest.approx(plain + 0.8)
+        assert float(terms["holding"]) == pytest.approx(0.8)
+        dropped = F.reward_terms(name, eps_f, eps_tau, delta, 0.0, weighted, holding=0.0)
+        assert float(dropped["total"]) == pytest.approx(plain)
+    with pytest.raises(ValueError, match="holding_weight must be >= 0"):
+        F.RewardConfig(holding_weight=-1.0)
+
+
 def test_rpy_round_trip_and_composition():
     """The env composes wrist poses with the physics package's rotation helpers."""
     rpy = jnp.array([0.3, -0.4, 1.2])

@@ -194,9 +194,11 @@ def test_settings_added_later_keep_old_runs_fingerprints():
     plain = default.to_dict()
     for name in ("contact_solimp", "noslip_iterations"):
         del plain["env"]["scene"][name]
+    del plain["env"]["rewards"]["holding_weight"]
     old = config_from_saved(plain)
     assert old.env.scene.noslip_iterations == 0  # as it ran then, not today's default 3
     assert old.env.scene.contact_solimp == (0.9, 0.95, 0.001)
+    assert old.env.rewards.holding_weight == 0.0
     # its fingerprint is the one the code of the time computed: the hash without those keys
     for name in ("chunk_iters", "checkpoint_every"):
         plain.pop(name)
@@ -213,3 +215,21 @@ def test_tuple_settings_from_toml(tmp_path):
     assert config.env.scene.contact_solimp == (0.97, 0.995, 0.001)  # a TOML list becomes a tuple
     hash(config.env.scene)  # still a valid static jit argument
     assert config.fingerprint() != StudyConfig().fingerprint()
+
+
+def test_every_nested_env_section_from_toml(tmp_path):
+    path = tmp_path / "attempt.toml"
+    path.write_text(
+        "[env.bounds]\nforce = [-60.0, 60.0]\n"
+        "[env.ranges]\nmax_translation_error = 0.07\n"
+        "[env.rewards]\nholding_weight = 1.0\n"
+    )
+    config = load_config_file(str(path))
+    assert config.env.bounds.force == (-60.0, 60.0)
+    assert config.env.ranges.max_translation_error == 0.07
+    assert config.env.rewards.holding_weight == 1.0
+    assert config.env.scene == StudyConfig().env.scene  # the other sections keep their defaults
+    hash(config.env)
+    path.write_text("[env.bounds]\nforces = [-60.0, 60.0]\n")
+    with pytest.raises(ValueError, match=r"unknown key 'forces' in \[env.bounds\]; valid: .*force"):
+        load_config_file(str(path))

@@ -117,6 +117,13 @@ class RewardConfig:
     delta_clip: float = 12.0
     eps_torque_weight: float = 5.0  # alpha_1: eps = combine(eps_f, eps_tau, 5)
     delta_weight: float = 0.5  # alpha_2: epsdelta = combine(eps, delta, 0.5)
+    # not the thesis's (0 = off): paid per lift or hold step while the object is off the ground,
+    # on top of any framework's total, so that a grasp is paid for holding, not only for its metrics
+    holding_weight: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.holding_weight < 0:
+            raise ValueError(f"holding_weight must be >= 0, got {self.holding_weight}")
 
 
 def combine(a: jax.Array, b: jax.Array, weight: float) -> jax.Array:
@@ -131,28 +138,34 @@ def reward_terms(
     delta: jax.Array,
     success_at_end: jax.Array,
     config: RewardConfig = RewardConfig(),
+    holding: jax.Array | float = 0.0,
 ) -> dict[str, jax.Array]:
     """Named reward terms, the total for `reward_framework`, and `framework_<name>` for all four.
 
     delta is delta_task during refine and delta_cur after (the caller picks). success_at_end is 1 on the
-    last step of an episode that ended with sustained holding, else 0 (used by `binary` only).
+    last step of an episode that ended with sustained holding, else 0 (used by `binary` only). holding
+    is 1 on a lift or hold step that ends with the object off the ground, else 0; it adds
+    `holding_weight * holding` to every framework's total (nothing at the thesis's weight 0).
     """
     check_reward_framework(reward_framework)
     eps_f = jnp.asarray(eps_force) / config.eps_force_scale
     eps_tau = eps_torque / config.eps_torque_scale
     eps = combine(eps_f, eps_tau, config.eps_torque_weight)
     delta_n = jnp.clip(delta, 0.0, config.delta_clip) / config.delta_clip
+    holding_term = config.holding_weight * jnp.asarray(holding, eps.dtype)
     totals = {
         "epsdelta": combine(eps, delta_n, config.delta_weight),
         "delta": delta_n,
         "eps": eps,
         "binary": jnp.broadcast_to(jnp.asarray(success_at_end, eps.dtype), eps.shape),
     }
+    totals = {name: value + holding_term for name, value in totals.items()}
     terms = {
         "eps_force_normalised": eps_f,
         "eps_torque_normalised": eps_tau,
         "eps_combined": eps,
         "delta_normalised": delta_n,
+        "holding": jnp.broadcast_to(holding_term, eps.shape),
         "total": totals[reward_framework],
     }
     # what every framework would pay for this step, so runs can compare them in their logs

@@ -150,6 +150,7 @@ METRIC_NAMES: tuple[str, ...] = (
     "reward_eps_torque",
     "reward_eps",
     "reward_delta",
+    "reward_holding",
     "reward_total",
     "reward_framework_epsdelta",
     "reward_framework_delta",
@@ -544,6 +545,7 @@ class GraspRefineEnv:
             delta,
             success_at_end,
             cfg.rewards,
+            holding=((stage != REFINE) & off_ground).astype(jnp.float32),
         )
         reward = jnp.where(active & sane, terms["total"], 0.0)
 
@@ -565,6 +567,7 @@ class GraspRefineEnv:
             "reward_eps_torque": terms["eps_torque_normalised"],
             "reward_eps": terms["eps_combined"],
             "reward_delta": terms["delta_normalised"],
+            "reward_holding": terms["holding"],
             "reward_total": reward,
             **{
                 f"reward_framework_{name}": jnp.where(

@@ -25,7 +25,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.agent.sac import SACConfig
-from mjxgrasp.env.frameworks import RewardConfig
+from mjxgrasp.env.cases import SamplingRanges
+from mjxgrasp.env.frameworks import ObservationBounds, RewardConfig
 from mjxgrasp.env.grasp_env import METRIC_NAMES, EnvConfig, GraspRefineEnv
 from mjxgrasp.scene.mjcf import SceneConfig
 from mjxgrasp.train.checkpoint import CheckpointError, load_checkpoint, load_meta, save_checkpoint
@@ -122,6 +123,7 @@ class StudyConfig:
 FIELDS_ADDED_LATER: dict[tuple[str, ...], Any] = {
     ("env", "scene", "contact_solimp"): (0.9, 0.95, 0.001),
     ("env", "scene", "noslip_iterations"): 0,
+    ("env", "rewards", "holding_weight"): 0.0,
 }
 
 
@@ -165,6 +167,13 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 _SECTIONS = {"env": EnvConfig, "scene": SceneConfig, "rewards": RewardConfig, "sac": SACConfig}
+# EnvConfig's nested settings, each a [env.NAME] table of a config file
+_ENV_SECTIONS = {
+    "scene": SceneConfig,
+    "rewards": RewardConfig,
+    "bounds": ObservationBounds,
+    "ranges": SamplingRanges,
+}
 
 
 def _check_keys(section: str, given: dict, cls) -> None:
@@ -180,30 +189,30 @@ def _tuples(value: Any) -> Any:
 
 def config_from_dict(values: dict[str, Any], base: StudyConfig | None = None) -> StudyConfig:
     """Apply a nested dict (the TOML layout: top-level study keys, [env], [env.scene],
-    [env.rewards], [sac]) on top of `base`; unknown keys raise ValueError listing the valid ones."""
+    [env.rewards], [env.bounds], [env.ranges], [sac]) on top of `base`; unknown keys raise ValueError listing the valid ones."""
     base = base or StudyConfig()
     values = dict(values)
     env_values = dict(values.pop("env", {}))
     sac_values = dict(values.pop("sac", {}))
-    scene_values = dict(env_values.pop("scene", {}))
-    reward_values = dict(env_values.pop("rewards", {}))
+    nested = {name: dict(env_values.pop(name, {})) for name in _ENV_SECTIONS}
     study_keys = [f.name for f in dataclasses.fields(StudyConfig) if f.name not in ("env", "sac")]
     for key in values:
         if key not in study_keys:
             raise ValueError(
                 f"unknown key {key!r}; valid top-level keys: {', '.join(study_keys)} and the "
-                "sections [env], [env.scene], [env.rewards], [sac]"
+                "sections [env], [env.scene], [env.rewards], [env.bounds], [env.ranges], [sac]"
             )
     _check_keys("env", env_values, EnvConfig)
-    _check_keys("env.scene", scene_values, SceneConfig)
-    _check_keys("env.rewards", reward_values, RewardConfig)
+    for name, section in nested.items():
+        _check_keys(f"env.{name}", section, _ENV_SECTIONS[name])
     _check_keys("sac", sac_values, SACConfig)
     env = base.env
-    if scene_values:
-        scene = dataclasses.replace(env.scene, **{k: _tuples(v) for k, v in scene_values.items()})
-        env = dataclasses.replace(env, scene=scene)
-    if reward_values:
-        env = dataclasses.replace(env, rewards=dataclasses.replace(env.rewards, **reward_values))
+    for name, section in nested.items():
+        if section:
+            part = dataclasses.replace(
+                getattr(env, name), **{k: _tuples(v) for k, v in section.items()}
+            )
+            env = dataclasses.replace(env, **{name: part})
     env = dataclasses.replace(env, **{k: _tuples(v) for k, v in env_values.items()})
     sac = dataclasses.replace(base.sac, **{k: _tuples(v) for k, v in sac_values.items()})
     return dataclasses.replace(base, env=env, sac=sac, **values)

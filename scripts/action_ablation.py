@@ -1,0 +1,111 @@
+"""Which parts of a trained policy's actions help: the same models, parts of the action zeroed.
+
+Runs exported actors (eval.py --export) deterministically on the project's suite from the same
+start states as eval.py, with the policy's action kept or zeroed per part (wrist / fingers) and
+per stage (refine / lift and hold). The full policy reproduces eval.py's success; "zero" is the
+scripted baseline (docs/RESULTS.md, "Where the goals are missed"). Usage:
+
+    .venv/bin/python scripts/action_ablation.py results/cpu-study/eval-suite/actors \
+        [--frameworks epsdelta-full,eps-full|all] [--variants policy,fingers,...] [--cases FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxgrasp.agent.networks import actor_apply
+from mjxgrasp.env import cases as case_lib
+from mjxgrasp.env.grasp_env import GraspRefineEnv
+from mjxgrasp.evaluate import export
+from mjxgrasp.evaluate.cli import DEFAULT_CASES
+from mjxgrasp.evaluate.runner import split_eval_key
+from mjxgrasp.train.frameworks import parse_frameworks
+
+WRIST = np.r_[np.ones(6), np.zeros(3)]
+FINGERS = np.r_[np.zeros(6), np.ones(3)]
+ALL = np.ones(9)
+NONE = np.zeros(9)
+# name -> (what it keeps, action mask during refine, action mask during lift and hold)
+VARIANTS = {
+    "policy": ("the policy", ALL, ALL),
+    "refine": ("refine only (zero in lift and hold)", ALL, NONE),
+    "later": ("lift and hold only (zero in refine)", NONE, ALL),
+    "wrist": ("wrist only", WRIST, WRIST),
+    "fingers": ("fingers only", FINGERS, FINGERS),
+    "zero": ("zero action", NONE, NONE),
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("actors")
+    parser.add_argument("--frameworks", default="epsdelta-full", help="names, or all")
+    parser.add_argument("--variants", default=",".join(VARIANTS), help=", ".join(VARIANTS))
+    parser.add_argument("--cases", default=DEFAULT_CASES)
+    args = parser.parse_args()
+    variants = args.variants.split(",")
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown:
+        parser.error(f"unknown variants {unknown}; valid: {', '.join(VARIANTS)}")
+    actors = export.load_exported_actors(args.actors)
+    names = list(actors) if args.frameworks == "all" else parse_frameworks(args.frameworks)
+    missing = [f for f in names if f not in actors]
+    if missing:
+        parser.error(f"frameworks {missing} are not exported there; it has {list(actors)}")
+    study = export.exported_study_config(args.actors)
+    cases = case_lib.load_cases(args.cases)
+    for framework in names:
+        seeds, params = actors[framework]
+        ablate(framework, seeds, params, study.env_config(framework), cases, variants, args.cases)
+
+
+def ablate(framework, seeds, params, config, cases, variants, cases_path) -> None:
+    """Print the success of one framework's models under each variant."""
+    types = np.asarray(cases.object_type, np.int32)
+    env = GraspRefineEnv(dataclasses.replace(config, num_envs=len(types)), types=types)
+    letters = case_lib.case_letter(cases.trans_l2_error)
+
+    @jax.jit
+    def run(params, masks):
+        key_reset, _ = split_eval_key(jax.random.key(0))  # eval.py's start states
+        start = env.reset_to_case(key_reset, case_lib.to_jax(cases))
+        refine_mask, later_mask = masks
+
+        def one_model(actor):
+            def body(state, _):
+                mean, _ = actor_apply(actor, state.obs)
+                refining = (state.info["step"] < env.config.refine_steps)[:, None]
+                action = jnp.tanh(mean) * jnp.where(refining, refine_mask, later_mask)
+                return env.step(state, action), None
+
+            final, _ = jax.lax.scan(body, start, None, length=env.config.episode_length)
+            return final.info["sustained_holding"]
+
+        return jax.vmap(one_model)(params)
+
+    print(f"{framework}, {len(seeds)} seeds, {len(types)} cases ({cases_path})")
+    for variant in variants:
+        name, *masks = VARIANTS[variant]
+        began = time.time()
+        held = np.asarray(run(params, tuple(jnp.asarray(m, jnp.float32) for m in masks)))
+        per_type = " / ".join(f"{100 * held[:, types == t].mean():.1f}" for t in range(3))
+        per_letter = " ".join(
+            f"{c} {100 * held[:, letters == c].mean():.0f}"
+            for c in case_lib.CASE_LETTERS
+            if (letters == c).any()
+        )
+        print(
+            f"{name}: {100 * held.mean():.1f} % (box / cyl / sphere {per_type}); by case "
+            f"{per_letter} ({time.time() - began:.0f} s)",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
