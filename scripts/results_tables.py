@@ -7,19 +7,29 @@ by tables built from the summaries (no figure is typed by hand). Usage:
     .venv/bin/python scripts/results_tables.py results/cpu-study README.md --headline
     .venv/bin/python scripts/results_tables.py results/cpu-study-no-slip-off docs/RESULTS.md \
         --baselines results/baselines-no-slip-off --block no-slip-off
+    .venv/bin/python scripts/results_tables.py results/attempts docs/RESULTS.md --attempts \
+        --reference results/cpu-study/eval-suite --block attempts
 
 Baselines (scripted, random) come from `--baselines` (default: `baselines` beside RESULTS); with
 `--block NAME` the markers are `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->`.
+`--attempts` tabulates every `fix-NAME/` folder of eval.py output under RESULTS (the attempts of
+scripts/attempts.sh, configs/fix-NAME.toml) against the same framework in `--reference`, the
+trained models paired with the reference's on the same (seed, case) trials.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import math
 import os
+import tomllib
 
-from mjxgrasp.evaluate import thesis
+import numpy as np
+
+from mjxgrasp.env.cases import CASE_LETTERS
+from mjxgrasp.evaluate import stats, thesis
 
 BEGIN, END = "<!-- tables:begin -->", "<!-- tables:end -->"
 GROUPS = ("box", "cylinder", "sphere", "all")
@@ -147,6 +157,91 @@ def headline(results: str, base: str) -> str:
     return "\n".join(lines)
 
 
+def _held(folder: str) -> dict[tuple[str, int, int], bool]:
+    """(framework, seed, case index) -> sustained holding, from an eval.py cases.csv."""
+    with open(os.path.join(folder, "cases.csv"), newline="") as handle:
+        return {
+            (r["framework"], int(r["seed"]), int(r["case_index"])): float(r["sustained_holding"])
+            > 0.5
+            for r in csv.DictReader(handle)
+        }
+
+
+def _changes(name: str) -> str:
+    """The settings an attempt's config file changes, as `section.key = value`."""
+    path = os.path.join(os.path.dirname(__file__), "..", "configs", f"{name}.toml")
+    if not os.path.isfile(path):
+        return "?"
+    with open(path, "rb") as handle:
+        values = tomllib.load(handle)
+
+    def flat(prefix: str, table: dict) -> list[str]:
+        out = []
+        for key, value in table.items():
+            if isinstance(value, dict):
+                out += flat(f"{prefix}{key}.", value)
+            else:
+                out.append(
+                    f"{prefix}{key} = {value:.4g}"
+                    if isinstance(value, float)
+                    else f"{prefix}{key} = {value}"
+                )
+        return out
+
+    return ", ".join(flat("", values))
+
+
+def attempts(results: str, reference: str) -> str:
+    """One row per attempt beside the reference run's models of the same framework."""
+    ref_summary = _load(os.path.join(reference, "summary.json"))
+    if ref_summary is None:
+        raise SystemExit(f"no {reference}/summary.json")
+    ref_held = _held(reference)
+    names = sorted(
+        n
+        for n in os.listdir(results)
+        if n.startswith("fix-") and os.path.isfile(os.path.join(results, n, "summary.json"))
+    )
+    lines = [
+        f"Each attempt: epsdelta-full x 4 seeds x 25,014 steps, on the project's 240 cases; "
+        f'"vs study" pairs every (seed, case) trial with the models of `{reference}` '
+        "(one-sided paired t-test over trials that the attempt holds more).",
+        "",
+        "| attempt | change | box | cylinder | sphere | all | E / F / G / H | vs study (pts, p) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+
+    def row(label: str, change: str, summary: dict, framework: str, extra: str) -> str:
+        f = summary["frameworks"][framework]
+        cells = " | ".join(_pct(f["success"][g]) for g in GROUPS)
+        hard = " / ".join(
+            f"{100 * f['by_case'][c]['mean']:.0f}" for c in CASE_LETTERS[4:] if c in f["by_case"]
+        )
+        return f"| {label} | {change} | {cells} | {hard} | {extra} |"
+
+    for framework in ref_summary["frameworks"]:
+        found = [
+            n
+            for n in names
+            if framework in _load(os.path.join(results, n, "summary.json"))["frameworks"]
+        ]
+        if not found:
+            continue
+        lines.append(
+            row(f"study ({framework})", "none (the thesis's settings)", ref_summary, framework, "-")
+        )
+        for name in found:
+            summary = _load(os.path.join(results, name, "summary.json"))
+            held = _held(os.path.join(results, name))
+            keys = sorted(k for k in held if k[0] == framework and k in ref_held)
+            x = np.array([held[k] for k in keys], np.float64)
+            y = np.array([ref_held[k] for k in keys], np.float64)
+            test = stats.paired_t_test(x, y)
+            extra = f"{100 * test.mean_difference:+.1f}, p {_p(test.p)}"
+            lines.append(row(name, _changes(name), summary, framework, extra))
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", help="folder with eval-suite/ and eval-paper/")
@@ -154,7 +249,11 @@ def main() -> None:
     parser.add_argument("--headline", action="store_true", help="the README's short table")
     parser.add_argument("--baselines", default=None, help="folder of the baselines' eval outputs")
     parser.add_argument("--block", default="", help="name of the marker block")
+    parser.add_argument("--attempts", action="store_true", help="the table of fix-* attempts")
+    parser.add_argument("--reference", default=None, help="eval.py output the attempts beat")
     args = parser.parse_args()
+    if args.attempts and not args.reference:
+        parser.error("--attempts needs --reference (an eval.py output folder)")
     base = args.baselines or os.path.join(
         os.path.dirname(os.path.abspath(args.results)), "baselines"
     )
@@ -165,7 +264,12 @@ def main() -> None:
         raise SystemExit(f"{args.document} has no {begin} ... {end} block")
     head, rest = text.split(begin, 1)
     _, tail = rest.split(end, 1)
-    body = headline(args.results, base) if args.headline else build(args.results, base)
+    if args.attempts:
+        body = attempts(args.results, args.reference)
+    elif args.headline:
+        body = headline(args.results, base)
+    else:
+        body = build(args.results, base)
     with open(args.document, "w") as handle:
         handle.write(f"{head}{begin}\n{body}\n{end}{tail}")
 

@@ -11,6 +11,7 @@ import pytest
 
 from mjxgrasp.agent.sac import SACConfig
 from mjxgrasp.train import cli
+from mjxgrasp.train import study as study_lib
 from mjxgrasp.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from mjxgrasp.train.frameworks import FRAMEWORKS, parse_frameworks
 from mjxgrasp.train.study import (
@@ -97,6 +98,27 @@ def test_checkpoints_round_trip_atomically_and_reject_other_structures(tmp_path)
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(CheckpointError, match="unreadable"):
         load_checkpoint(tmp_path / "junk.npz", tree)
+
+
+def test_checkpoint_without_a_metric_added_later_still_resumes(tmp_path):
+    """State the code gained after a checkpoint was written: only the named leaves may be
+    missing, and they take the fresh template's value."""
+    old = {"metrics": {"reward_total": np.ones(3)}, "w": np.arange(3.0)}
+    path = tmp_path / "old.npz"
+    save_checkpoint(path, old, {})
+    template = {
+        "metrics": {"reward_holding": np.zeros(3), "reward_total": np.zeros(3)},
+        "w": np.zeros(3),
+    }
+    with pytest.raises(CheckpointError, match="reward_holding"):
+        load_checkpoint(path, template)
+    loaded, _ = load_checkpoint(path, template, study_lib._metric_added_later)
+    np.testing.assert_array_equal(np.asarray(loaded["metrics"]["reward_holding"]), np.zeros(3))
+    np.testing.assert_array_equal(np.asarray(loaded["metrics"]["reward_total"]), np.ones(3))
+    np.testing.assert_array_equal(np.asarray(loaded["w"]), old["w"])
+    template["extra"] = np.zeros(2)  # anything else missing still refuses the checkpoint
+    with pytest.raises(CheckpointError, match="extra"):
+        load_checkpoint(path, template, study_lib._metric_added_later)
 
 
 TINY = config_from_dict(

@@ -161,6 +161,8 @@ METRIC_NAMES: tuple[str, ...] = (
     "failed",
 )
 
+# metrics added after runs had been checkpointed (those runs resume with them at zero)
+METRICS_ADDED_LATER: tuple[str, ...] = ("reward_holding",)
 
 _METRIC_KEYS = ("eps_force", "eps_torque", "delta_cur", "delta_task")
 

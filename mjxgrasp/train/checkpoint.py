@@ -11,6 +11,7 @@ import json
 import os
 import tempfile
 import zipfile
+from collections.abc import Callable
 from typing import Any
 
 import jax
@@ -75,11 +76,15 @@ def load_meta(path: str | os.PathLike) -> dict:
         raise CheckpointError(f"checkpoint {path} is unreadable: {error}") from error
 
 
-def load_checkpoint(path: str | os.PathLike, template: Any) -> tuple[Any, dict]:
+def load_checkpoint(
+    path: str | os.PathLike, template: Any, may_be_missing: Callable[[str], bool] | None = None
+) -> tuple[Any, dict]:
     """Read a checkpoint into the structure of `template`; returns (tree, meta).
 
     Every leaf must be present with the template's shape and dtype; otherwise CheckpointError
-    names the leaf, so a checkpoint of another configuration is never half-loaded.
+    names the leaf, so a checkpoint of another configuration is never half-loaded. The one
+    exception: a leaf whose name `may_be_missing` accepts (state added to the code after the
+    checkpoint was written, whose value does not carry over) takes the template's value.
     """
     path = os.fspath(path)
     if not os.path.isfile(path):
@@ -97,6 +102,9 @@ def load_checkpoint(path: str | os.PathLike, template: Any) -> tuple[Any, dict]:
             key_leaf = _is_key(leaf)
             stored = (_KEY_PREFIX + name) if key_leaf else name
             if stored not in data.files:
+                if may_be_missing is not None and may_be_missing(name):
+                    out.append(leaf)
+                    continue
                 raise CheckpointError(f"checkpoint {path} has no entry {name!r} (another config?)")
             value = data[stored]
             expected = jax.random.key_data(leaf) if key_leaf else leaf

@@ -27,7 +27,7 @@ import numpy as np
 from mjxgrasp.agent.sac import SACConfig
 from mjxgrasp.env.cases import SamplingRanges
 from mjxgrasp.env.frameworks import ObservationBounds, RewardConfig
-from mjxgrasp.env.grasp_env import METRIC_NAMES, EnvConfig, GraspRefineEnv
+from mjxgrasp.env.grasp_env import METRIC_NAMES, METRICS_ADDED_LATER, EnvConfig, GraspRefineEnv
 from mjxgrasp.scene.mjcf import SceneConfig
 from mjxgrasp.train.checkpoint import CheckpointError, load_checkpoint, load_meta, save_checkpoint
 from mjxgrasp.train.frameworks import FRAMEWORKS, parse_frameworks
@@ -125,6 +125,16 @@ FIELDS_ADDED_LATER: dict[tuple[str, ...], Any] = {
     ("env", "scene", "noslip_iterations"): 0,
     ("env", "rewards", "holding_weight"): 0.0,
 }
+
+
+def _metric_added_later(leaf_name: str) -> bool:
+    """A checkpoint leaf of an env metric the code logs since after runs were made: the last
+    step's value of a logged quantity, recomputed at every step, so a resumed run starts it at
+    zero (the fresh state's)."""
+    return any(
+        leaf_name.endswith((f".metrics[{name!r}]", f"['metrics'][{name!r}]"))
+        for name in METRICS_ADDED_LATER
+    )
 
 
 def _parent(plain: dict[str, Any], path: tuple[str, ...]) -> dict[str, Any]:
@@ -384,7 +394,7 @@ class Study:
                 "resume with the run's own settings (see its config.json)"
             )
         template = {g.framework: s for g, s in zip(self.groups, self.init_states(), strict=True)}
-        tree, meta = load_checkpoint(path, template)
+        tree, meta = load_checkpoint(path, template, _metric_added_later)
         done = int(meta["iterations_done"])
         self._truncate_logs(done * self.steps_per_iter * self.config.envs_per_model)
         return self.place(tuple(tree[g.framework] for g in self.groups)), done
