@@ -14,7 +14,8 @@ Baselines (scripted, random) come from `--baselines` (default: `baselines` besid
 `--block NAME` the markers are `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->`.
 `--attempts` tabulates every `fix-NAME/` folder of eval.py output under RESULTS (the attempts of
 scripts/attempts.sh, configs/fix-NAME.toml) against the same framework in `--reference`, the
-trained models paired with the reference's on the same (seed, case) trials.
+trained models paired with the reference's on the same (seed, case) trials; a reference named
+`...paper` is compared with the baselines' `scripted-paper`, any other with `scripted-suite`.
 """
 
 from __future__ import annotations
@@ -167,6 +168,21 @@ def _held(folder: str) -> dict[tuple[str, int, int], bool]:
         }
 
 
+def _standing(folder: str, framework: str) -> str:
+    """Success on the cuboids and cylinders the reset leaves standing (not reset_unstable)."""
+    with open(os.path.join(folder, "cases.csv"), newline="") as handle:
+        rows = [r for r in csv.DictReader(handle) if r["framework"] == framework]
+    out = []
+    for kind in ("box", "cylinder"):
+        held = [
+            float(r["sustained_holding"]) > 0.5
+            for r in rows
+            if r["object_type"] == kind and float(r["reset_unstable"]) < 0.5
+        ]
+        out.append(f"{100 * np.mean(held):.1f}" if held else "-")
+    return " / ".join(out)
+
+
 def _changes(name: str) -> str:
     """The settings an attempt's config file changes, as `section.key = value`."""
     path = os.path.join(os.path.dirname(__file__), "..", "configs", f"{name}.toml")
@@ -191,24 +207,38 @@ def _changes(name: str) -> str:
     return ", ".join(flat("", values))
 
 
-def attempts(results: str, reference: str) -> str:
+def attempts(results: str, reference: str, base: str) -> str:
     """One row per attempt beside the reference run's models of the same framework."""
     ref_summary = _load(os.path.join(reference, "summary.json"))
     if ref_summary is None:
         raise SystemExit(f"no {reference}/summary.json")
     ref_held = _held(reference)
+    suite = "paper" if os.path.basename(os.path.normpath(reference)).endswith("paper") else "suite"
+    scripted_dir = os.path.join(base, f"scripted-{suite}")
+    described = dict(SUITES)[suite]
+    zero = {k[2]: v for k, v in _held(scripted_dir).items()}
+
+    def versus_zero(held: dict, framework: str) -> str:
+        own = [(v, zero[k[2]]) for k, v in held.items() if k[0] == framework]
+        won = sum(1 for v, z in own if v and not z)
+        lost = sum(1 for v, z in own if z and not v)
+        return f"{won} / {lost}"
+
     names = sorted(
         n
         for n in os.listdir(results)
         if n.startswith("fix-") and os.path.isfile(os.path.join(results, n, "summary.json"))
     )
     lines = [
-        f"Each attempt: epsdelta-full x 4 seeds x 25,014 steps, on the project's 240 cases; "
+        f"Each attempt: its framework x 4 seeds (0-3) x 25,014 steps, on {described}; "
         f'"vs study" pairs every (seed, case) trial with the models of `{reference}` '
-        "(one-sided paired t-test over trials that the attempt holds more).",
+        '(one-sided paired t-test over trials that the attempt holds more); "won / lost" counts '
+        f"the trials held and dropped where the zero action (`{scripted_dir}`) drops and holds; "
+        '"standing": box / cylinder success on the cases whose reset leaves the object standing.',
         "",
-        "| attempt | change | box | cylinder | sphere | all | E / F / G / H | vs study (pts, p) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| attempt | change | box | cylinder | sphere | all | E / F / G / H | vs study (pts, p) "
+        "| won / lost vs zero action | standing |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
 
     def row(label: str, change: str, summary: dict, framework: str, extra: str) -> str:
@@ -228,7 +258,13 @@ def attempts(results: str, reference: str) -> str:
         if not found:
             continue
         lines.append(
-            row(f"study ({framework})", "none (the thesis's settings)", ref_summary, framework, "-")
+            row(
+                f"study ({framework})",
+                "none (the thesis's settings)",
+                ref_summary,
+                framework,
+                f"- | {versus_zero(ref_held, framework)} | {_standing(reference, framework)}",
+            )
         )
         for name in found:
             summary = _load(os.path.join(results, name, "summary.json"))
@@ -237,7 +273,11 @@ def attempts(results: str, reference: str) -> str:
             x = np.array([held[k] for k in keys], np.float64)
             y = np.array([ref_held[k] for k in keys], np.float64)
             test = stats.paired_t_test(x, y)
-            extra = f"{100 * test.mean_difference:+.1f}, p {_p(test.p)}"
+            folder = os.path.join(results, name)
+            extra = (
+                f"{100 * test.mean_difference:+.1f}, p {_p(test.p)} | "
+                f"{versus_zero(held, framework)} | {_standing(folder, framework)}"
+            )
             lines.append(row(name, _changes(name), summary, framework, extra))
     return "\n".join(lines)
 
@@ -265,7 +305,7 @@ def main() -> None:
     head, rest = text.split(begin, 1)
     _, tail = rest.split(end, 1)
     if args.attempts:
-        body = attempts(args.results, args.reference)
+        body = attempts(args.results, args.reference, base)
     elif args.headline:
         body = headline(args.results, base)
     else:
