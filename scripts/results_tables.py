@@ -56,6 +56,13 @@ def _p(value) -> str:
     return "-" if value is None or not math.isfinite(value) else f"{value:.2g}"
 
 
+def _source(meta: dict) -> str:
+    """Where an eval's models came from: a run's steps, or an export folder."""
+    if "trained_steps" in meta:
+        return meta["trained_steps"]
+    return f"exported actors `{meta['actors']}`" if "actors" in meta else ""
+
+
 def success_table(run: dict, baselines: list[tuple[str, dict]]) -> list[str]:
     lines = [
         "| framework | seeds | box | cylinder | sphere | all | thesis box / cyl / sphere / all |",
@@ -128,7 +135,7 @@ def build(results: str, base: str) -> str:
         parts += [
             f"### Success on {description} (`{results}/eval-{suffix}`)",
             "",
-            f"Models: {meta.get('models')} ({meta.get('trained_steps', '')}); "
+            f"Models: {meta.get('models')} ({_source(meta)}); "
             "% sustained holding, mean over seeds ± 2 SE over seeds.",
             "",
             *success_table(run, baselines),
@@ -150,7 +157,7 @@ def headline(results: str, base: str) -> str:
         raise SystemExit(f"no {results}/eval-suite/summary.json")
     scripted = _load(os.path.join(base, "scripted-suite", "summary.json"))
     lines = [
-        f"Models: {run['meta'].get('models')} ({run['meta'].get('trained_steps', '')}), the "
+        f"Models: {run['meta'].get('models')} ({_source(run['meta'])}), the "
         "project's 240 cases, % sustained holding ± 2 SE over seeds:",
         "",
         *success_table(run, [("scripted", scripted)] if scripted else []),
@@ -184,10 +191,15 @@ def _standing(folder: str, framework: str) -> str:
 
 
 def _changes(name: str) -> str:
-    """The settings an attempt's config file changes, as `section.key = value`."""
-    path = os.path.join(os.path.dirname(__file__), "..", "configs", f"{name}.toml")
-    if not os.path.isfile(path):
+    """The settings an attempt's config file changes, as `section.key = value`; a run named
+    with scripts/attempts.sh's SUFFIX (fix-NAME-SUFFIX) reads configs/fix-NAME.toml."""
+    configs = os.path.join(os.path.dirname(__file__), "..", "configs")
+    parts = name.split("-")
+    while parts and not os.path.isfile(os.path.join(configs, "-".join(parts) + ".toml")):
+        parts.pop()
+    if not parts:
         return "?"
+    path = os.path.join(configs, "-".join(parts) + ".toml")
     with open(path, "rb") as handle:
         values = tomllib.load(handle)
 
