@@ -176,7 +176,6 @@ PRESETS: dict[str, dict[str, Any]] = {
     "study": {"frameworks": "all", "seeds": 40, "steps": 25_000},
 }
 
-_SECTIONS = {"env": EnvConfig, "scene": SceneConfig, "rewards": RewardConfig, "sac": SACConfig}
 # EnvConfig's nested settings, each a [env.NAME] table of a config file
 _ENV_SECTIONS = {
     "scene": SceneConfig,
@@ -199,7 +198,8 @@ def _tuples(value: Any) -> Any:
 
 def config_from_dict(values: dict[str, Any], base: StudyConfig | None = None) -> StudyConfig:
     """Apply a nested dict (the TOML layout: top-level study keys, [env], [env.scene],
-    [env.rewards], [env.bounds], [env.ranges], [sac]) on top of `base`; unknown keys raise ValueError listing the valid ones."""
+    [env.rewards], [env.bounds], [env.ranges], [sac]) on top of `base`; unknown keys raise
+    ValueError listing the valid ones."""
     base = base or StudyConfig()
     values = dict(values)
     env_values = dict(values.pop("env", {}))
