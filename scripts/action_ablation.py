@@ -19,12 +19,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjxgrasp.agent.networks import actor_apply
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.grasp_env import GraspRefineEnv
 from mjxgrasp.evaluate import export
 from mjxgrasp.evaluate.cli import DEFAULT_CASES
-from mjxgrasp.evaluate.runner import split_eval_key
+from mjxgrasp.evaluate.runner import policy_action, split_eval_key
 from mjxgrasp.train.frameworks import parse_frameworks
 
 WRIST = np.r_[np.ones(6), np.zeros(3)]
@@ -71,17 +70,19 @@ def ablate(framework, seeds, params, config, cases, variants, cases_path) -> Non
     env = GraspRefineEnv(dataclasses.replace(config, num_envs=len(types)), types=types)
     letters = case_lib.case_letter(cases.trans_l2_error)
 
+    key_reset, key_policy = split_eval_key(jax.random.key(0))  # eval.py's start states
+    # the reset does not depend on the policy: once for every variant
+    start = jax.jit(env.reset_to_case)(key_reset, case_lib.to_jax(cases))
+
     @jax.jit
     def run(params, masks):
-        key_reset, _ = split_eval_key(jax.random.key(0))  # eval.py's start states
-        start = env.reset_to_case(key_reset, case_lib.to_jax(cases))
         refine_mask, later_mask = masks
 
         def one_model(actor):
             def body(state, _):
-                mean, _ = actor_apply(actor, state.obs)
+                action = policy_action("trained", actor, state.obs, key_policy)
                 refining = (state.info["step"] < env.config.refine_steps)[:, None]
-                action = jnp.tanh(mean) * jnp.where(refining, refine_mask, later_mask)
+                action = action * jnp.where(refining, refine_mask, later_mask)
                 return env.step(state, action), None
 
             final, _ = jax.lax.scan(body, start, None, length=env.config.episode_length)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import math
 import os
@@ -165,26 +166,31 @@ def headline(results: str, base: str) -> str:
     return "\n".join(lines)
 
 
+@functools.cache
+def _rows(folder: str) -> tuple[dict[str, str], ...]:
+    """The rows of an eval.py cases.csv (read once per folder)."""
+    with open(os.path.join(folder, "cases.csv"), newline="") as handle:
+        return tuple(csv.DictReader(handle))
+
+
 def _held(folder: str) -> dict[tuple[str, int, int], bool]:
     """(framework, seed, case index) -> sustained holding, from an eval.py cases.csv."""
-    with open(os.path.join(folder, "cases.csv"), newline="") as handle:
-        return {
-            (r["framework"], int(r["seed"]), int(r["case_index"])): float(r["sustained_holding"])
-            > 0.5
-            for r in csv.DictReader(handle)
-        }
+    return {
+        (r["framework"], int(r["seed"]), int(r["case_index"])): float(r["sustained_holding"]) > 0.5
+        for r in _rows(folder)
+    }
 
 
 def _standing(folder: str, framework: str) -> str:
     """Success on the cuboids and cylinders the reset leaves standing (not reset_unstable)."""
-    with open(os.path.join(folder, "cases.csv"), newline="") as handle:
-        rows = [r for r in csv.DictReader(handle) if r["framework"] == framework]
     out = []
     for kind in ("box", "cylinder"):
         held = [
             float(r["sustained_holding"]) > 0.5
-            for r in rows
-            if r["object_type"] == kind and float(r["reset_unstable"]) < 0.5
+            for r in _rows(folder)
+            if r["framework"] == framework
+            and r["object_type"] == kind
+            and float(r["reset_unstable"]) < 0.5
         ]
         out.append(f"{100 * np.mean(held):.1f}" if held else "-")
     return " / ".join(out)
