@@ -361,3 +361,34 @@ def test_exported_study_config_follows_the_run(actors, tmp_path):
         old = exported_study_config(tmp_path / "old")
     assert old.env.scene.noslip_iterations == 0
     assert old.env.scene.contact_solimp == (0.9, 0.95, 0.001)
+
+
+def _export_under(actors, out, run, config):
+    os.makedirs(run)
+    with open(run / "config.json", "w") as handle:
+        json.dump({"config": config.to_dict(), "fingerprint": config.fingerprint()}, handle)
+    export_actors(actors, out, run_metadata(run))
+
+
+def test_merged_export_must_share_the_env(actors, tmp_path):
+    """Actors merged from several runs are evaluated under one env: the runs may differ in
+    frameworks or seeds, not in the env a model was trained in."""
+    base = StudyConfig(seeds=2)
+    more_seeds = dataclasses.replace(base, first_seed=4, frameworks=("epsdelta-none",))
+    half_wrist = dataclasses.replace(
+        base, env=dataclasses.replace(base.env, max_translation_action=0.0025)
+    )
+    _export_under(actors, tmp_path / "merged", tmp_path / "run-a", base)
+    _export_under(actors, tmp_path / "seeds", tmp_path / "run-b", more_seeds)
+    _export_under(actors, tmp_path / "wrist", tmp_path / "run-c", half_wrist)
+    merged = tmp_path / "merged" / "epsdelta-none"
+    for name in os.listdir(merged):
+        os.remove(merged / name)
+    for name in os.listdir(tmp_path / "seeds" / "epsdelta-none"):
+        os.link(tmp_path / "seeds" / "epsdelta-none" / name, merged / name)
+    assert exported_study_config(tmp_path / "merged") == base
+
+    wrist = tmp_path / "wrist" / "epsdelta-none" / "seed_003.npz"
+    os.replace(wrist, merged / "seed_003.npz")
+    with pytest.raises(ValueError, match=r"env\.max_translation_action \(0\.005 vs 0\.0025\)"):
+        exported_study_config(tmp_path / "merged")

@@ -355,27 +355,65 @@ def export_actors(
 def exported_study_config(actors_dir: str | os.PathLike) -> StudyConfig:
     """The training config of an export (from its first model file's `study_config` meta).
 
-    An export without one predates that entry and every setting added since (the study's
-    FIELDS_ADDED_LATER): it is rebuilt from the defaults with those settings as they were then,
-    with a warning."""
+    Every model file must have been trained under the same env and physics (what the evaluation
+    rebuilds from this config): an export merged from runs with different env settings raises a
+    ValueError naming two files and a setting they differ in, instead of evaluating some models
+    under another's physics or action scales. An export without `study_config` predates that
+    entry and every setting added since (the study's FIELDS_ADDED_LATER): it is rebuilt from the
+    defaults with those settings as they were then, with a warning."""
     actors_dir = os.fspath(actors_dir)
+    first: tuple[str, StudyConfig] | None = None
+    undated = False
     for framework in FRAMEWORKS:
         folder = os.path.join(actors_dir, framework)
         names = sorted(os.listdir(folder)) if os.path.isdir(folder) else []
-        names = [n for n in names if _SEED_FILE.fullmatch(n)]
-        if names:
-            meta = numpy_actor.read_model_file(os.path.join(folder, names[0]))[2]
-            break
-    else:
+        for name in (n for n in names if _SEED_FILE.fullmatch(n)):
+            path = os.path.join(folder, name)
+            meta = numpy_actor.read_model_file(path)[2]
+            if "study_config" in meta:
+                config = config_from_saved(meta["study_config"])
+            else:
+                undated = True
+                config = config_from_saved(without_added_fields(StudyConfig().to_dict()))
+            if first is None:
+                first = (path, config)
+                continue
+            differences = _differences(
+                _evaluated_settings(first[1]), _evaluated_settings(config), ""
+            )
+            if differences:
+                raise ValueError(
+                    f"the actors in {actors_dir} were not trained under the same env: "
+                    f"{first[0]} and {path} differ in {'; '.join(differences[:3])}; evaluate "
+                    "them from separate folders"
+                )
+    if first is None:
         raise ValueError(f"no exported actors in {actors_dir}")
-    if "study_config" in meta:
-        return config_from_saved(meta["study_config"])
-    warnings.warn(
-        f"{actors_dir} has no study_config (an export made before it was recorded): evaluating "
-        "with the default config and the settings added since as they were then",
-        stacklevel=2,
-    )
-    return config_from_saved(without_added_fields(StudyConfig().to_dict()))
+    if undated:
+        warnings.warn(
+            f"{actors_dir} has model files with no study_config (an export made before it was "
+            "recorded): evaluating them with the default config and the settings added since as "
+            "they were then",
+            stacklevel=2,
+        )
+    return first[1]
+
+
+def _evaluated_settings(config: StudyConfig) -> dict:
+    """The parts of a study config that an evaluation rebuilds its env from."""
+    plain = config.to_dict()
+    return {"env": plain["env"], "physics": plain["physics"]}
+
+
+def _differences(a: object, b: object, where: str) -> list[str]:
+    """Paths (dotted) at which two plain configs differ, with both values."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        found = []
+        for key in sorted(set(a) | set(b)):
+            path = f"{where}.{key}" if where else key
+            found += _differences(a.get(key), b.get(key), path)
+        return found
+    return [] if a == b else [f"{where} ({a!r} vs {b!r})"]
 
 
 def load_exported_actors(actors_dir: str | os.PathLike) -> dict[str, tuple[np.ndarray, Params]]:
