@@ -23,6 +23,7 @@ from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.grasp_env import GraspRefineEnv
 from mjxgrasp.evaluate import export
 from mjxgrasp.evaluate.cli import DEFAULT_CASES
+from mjxgrasp.evaluate.report import success_line
 from mjxgrasp.evaluate.runner import policy_action, split_eval_key
 from mjxgrasp.train.frameworks import parse_frameworks
 
@@ -95,15 +96,8 @@ def ablate(framework, seeds, params, config, cases, variants, cases_path) -> Non
         name, *masks = VARIANTS[variant]
         began = time.time()
         held = np.asarray(run(params, tuple(jnp.asarray(m, jnp.float32) for m in masks)))
-        per_type = " / ".join(f"{100 * held[:, types == t].mean():.1f}" for t in range(3))
-        per_letter = " ".join(
-            f"{c} {100 * held[:, letters == c].mean():.0f}"
-            for c in case_lib.CASE_LETTERS
-            if (letters == c).any()
-        )
         print(
-            f"{name}: {100 * held.mean():.1f} % (box / cyl / sphere {per_type}); by case "
-            f"{per_letter} ({time.time() - began:.0f} s)",
+            f"{name}: {success_line(held, types, letters)} ({time.time() - began:.0f} s)",
             flush=True,
         )
 

@@ -24,6 +24,7 @@ import numpy as np
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.grasp_env import GraspRefineEnv
 from mjxgrasp.evaluate.cli import DEFAULT_CASES
+from mjxgrasp.evaluate.report import success_line
 from mjxgrasp.evaluate.runner import split_eval_key
 from mjxgrasp.physics.scripted import ground_truth_pose
 from mjxgrasp.physics.types import mat_to_rpy, rpy_to_mat
@@ -117,15 +118,8 @@ def main() -> None:
         name, *schedule = VARIANTS[variant]
         began = time.time()
         held, _ = (np.asarray(x) for x in run(tuple(jnp.asarray(s) for s in schedule)))
-        per_type = " / ".join(f"{100 * held[types == t].mean():.1f}" for t in range(3))
-        per_letter = " ".join(
-            f"{c} {100 * held[letters == c].mean():.0f}"
-            for c in case_lib.CASE_LETTERS
-            if (letters == c).any()
-        )
         print(
-            f"{name}: {100 * held.mean():.1f} % (box / cyl / sphere {per_type}); by case "
-            f"{per_letter} ({time.time() - began:.0f} s)",
+            f"{name}: {success_line(held, types, letters)} ({time.time() - began:.0f} s)",
             flush=True,
         )
 

@@ -44,6 +44,16 @@ def test_paired_t_test_matches_scipy():
         paired_t_test(np.ones(1), np.zeros(1))
 
 
+def test_success_line_breaks_down_by_object_and_case():
+    # 2 models x 4 cases: a box at A and H, a cylinder at A, a sphere at H
+    types = np.array([0, 0, 1, 2])
+    letters = np.array(["A", "H", "A", "H"])
+    held = np.array([[1, 0, 1, 0], [1, 1, 0, 0]], bool)
+    assert report.success_line(held, types, letters) == (
+        "50.0 % (box / cyl / sphere 75.0 / 50.0 / 0.0); by case A 75 H 25"
+    )
+
+
 def test_success_rate_is_the_mean_over_seeds_with_two_standard_errors():
     success = np.array([1, 0, 1, 1, 1, 1, 0, 0, 0])
     seed = np.array([0, 0, 0, 0, 1, 1, 2, 2, 2])  # rates 3/4, 1, 0

@@ -68,6 +68,23 @@ def read_cases_csv(path: str) -> dict[str, np.ndarray]:
     return out
 
 
+def success_line(held: np.ndarray, types: np.ndarray, letters: np.ndarray) -> str:
+    """One line of success rates for the analysis scripts: all, per object type, per error case.
+
+    held (..., cases) bool (a leading model axis is averaged over); types (cases,) object type
+    indices; letters (cases,) wrist-error case letters A-H."""
+    held = np.asarray(held, float)
+    per_type = " / ".join(
+        f"{100 * held[..., types == index].mean():.1f}" for index in range(len(OBJECT_TYPES))
+    )
+    per_letter = " ".join(
+        f"{letter} {100 * held[..., letters == letter].mean():.0f}"
+        for letter in CASE_LETTERS
+        if (letters == letter).any()
+    )
+    return f"{100 * held.mean():.1f} % (box / cyl / sphere {per_type}); by case {per_letter}"
+
+
 def _bin_labels(edges: np.ndarray) -> list[str]:
     return [f"{a:.2f}-{b:.2f} kg" for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
