@@ -107,7 +107,7 @@ def main() -> None:
             return env.step(state, action), None
 
         final, _ = jax.lax.scan(body, start, None, length=env.config.episode_length)
-        return final.info["sustained_holding"], final.info["reset_unstable"]
+        return final.info["sustained_holding"]
 
     print(
         f"{len(types)} cases ({args.cases}); action scales {config.max_translation_action} m, "
@@ -117,7 +117,7 @@ def main() -> None:
     for variant in variants:
         name, *schedule = VARIANTS[variant]
         began = time.time()
-        held, _ = (np.asarray(x) for x in run(tuple(jnp.asarray(s) for s in schedule)))
+        held = np.asarray(run(tuple(jnp.asarray(s) for s in schedule)))
         print(
             f"{name}: {success_line(held, types, letters)} ({time.time() - began:.0f} s)",
             flush=True,

@@ -247,8 +247,16 @@ def attempts(results: str, reference: str, base: str) -> str:
         for n in os.listdir(results)
         if n.startswith("fix-") and os.path.isfile(os.path.join(results, n, "summary.json"))
     )
+    seeds = sorted({k[1] for n in names for k in _held(os.path.join(results, n))})
+    steps = sorted(
+        {
+            _load(os.path.join(results, n, "summary.json"))["meta"].get("trained_steps")
+            for n in names
+        }
+    )
     lines = [
-        f"Each attempt: its framework x 4 seeds (0-3) x 25,014 steps, on {described}; "
+        f"Each attempt: its framework, seeds {', '.join(map(str, seeds))}, "
+        f"steps trained {' or '.join(map(str, steps))}, on {described}; "
         f'"vs study" pairs every (seed, case) trial with the models of `{reference}` '
         '(one-sided paired t-test over trials that the attempt holds more); "won / lost" counts '
         f"the trials held and dropped where the zero action (`{scripted_dir}`) drops and holds; "
@@ -313,7 +321,7 @@ def main() -> None:
     if args.attempts and not args.reference:
         parser.error("--attempts needs --reference (an eval.py output folder)")
     base = args.baselines or os.path.join(
-        os.path.dirname(os.path.abspath(args.results)), "baselines"
+        os.path.dirname(os.path.normpath(args.results)), "baselines"
     )
     suffix = f" {args.block}" if args.block else ""
     begin, end = BEGIN.replace(" -->", f"{suffix} -->"), END.replace(" -->", f"{suffix} -->")

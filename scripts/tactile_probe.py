@@ -28,7 +28,12 @@ from mjxgrasp.env import frameworks as fw
 from mjxgrasp.env.grasp_env import GraspRefineEnv
 from mjxgrasp.train.study import preset
 
-FORCE_BOUNDS = {"public code [-20, 20] N": (-20.0, 20.0), "[-60, 60] N": (-60.0, 60.0)}
+_PUBLIC_FORCE = fw.ObservationBounds().force
+# the public code's force scale, and configs/fix-forces.toml's
+FORCE_BOUNDS = {
+    f"public code [{_PUBLIC_FORCE[0]:g}, {_PUBLIC_FORCE[1]:g}] N": _PUBLIC_FORCE,
+    "[-60, 60] N": (-60.0, 60.0),
+}
 
 
 def start_observations(env: GraspRefineEnv, cases: case_lib.GraspCase, key: jax.Array):
