@@ -93,7 +93,7 @@ def bench(physics: str, batch: int, steps: int) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--physics", nargs="+", default=["c"], choices=("c", "mjx"))
+    parser.add_argument("--physics", nargs="+", default=["c"], choices=("c", "warp", "mjx"))
     parser.add_argument("--batch", nargs="+", type=int, default=[64, 256])
     parser.add_argument("--steps", type=int, default=6, help="policy steps timed per run")
     args = parser.parse_args()

@@ -224,17 +224,11 @@ def profile(cfg: SceneConfig) -> None:
 
 
 def _with_object(m, ph, t, fields, i):
-    g, b, dof = m.geom("object").id, ph.obj_body, ph.obj_dof
+    """A copy of type t's model with env i's object fields, as the c back-end writes them."""
     m = copy.deepcopy(m)
-    m.geom_size[g] = fields["geom_size"][i]
-    m.geom_rbound[g] = fields["geom_rbound"][i]
-    m.body_mass[b] = fields["body_mass"][i]
-    m.body_inertia[b] = fields["body_inertia"][i]
-    m.body_invweight0[b] = fields["body_invweight0"][i]
-    m.dof_invweight0[dof : dof + 6] = fields["dof_invweight0"][i]
-    # the object's aabb as the c back-end writes it (Batch.expand'ed geom_aabb)
     ph._write_objects(t, fields)
-    m.geom_aabb[g] = ph.expanded[t]["geom_aabb"][i, g]
+    for name, values in ph.expanded[t].items():
+        getattr(m, name)[...] = values[i]
     return m
 
 

@@ -98,7 +98,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", nargs="+", type=int, default=[4, 28])
     parser.add_argument("--iters", type=int, default=2, help="iterations (33 steps) timed")
-    parser.add_argument("--physics", default="c", choices=("c", "mjx"))
+    parser.add_argument("--physics", default="c", choices=("c", "warp", "mjx"))
     parser.add_argument("--framework", default="epsdelta-full")
     args = parser.parse_args()
     print(f"# jax {jax.__version__} on {jax.devices()[0].platform} x {jax.device_count()}")

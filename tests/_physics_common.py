@@ -8,6 +8,7 @@ import numpy as np
 
 from mjxgrasp.physics import make_physics
 from mjxgrasp.physics.scripted import object_ground_truth, retreat_pose, scripted_grasp
+from mjxgrasp.physics.types import full_ctrl
 from mjxgrasp.scene import sample_object_params
 
 B = 30  # 10 per type
@@ -65,3 +66,50 @@ def vmap_matches_separate(ph, nsub: int = 2, nctrl: int = 3) -> tuple[list, list
     out = jax.jit(jax.vmap(run))(stack(*objs), stack(*starts), stack(*ctrls))
     vm = [[np.asarray(x[i]) for x in jax.tree.leaves(out)] for i in range(2)]
     return vm, [[np.asarray(x) for x in s] for s in sep]
+
+
+def reference_model(ph, obj, i: int):
+    """Env i's MjModel with its object's size, mass and inertia, and every constant that depends
+    on them recomputed by MuJoCo itself (mj_setConst): the reference for the back-ends'
+    per-env object fields."""
+    import mujoco
+
+    from mjxgrasp.scene.mjcf import build_mjcf
+
+    t = int(ph.types[i])
+    m = mujoco.MjModel.from_xml_string(build_mjcf(t, ph.config, sensors=ph.contact_sensors))
+    fields = {k: np.asarray(v, np.float64)[i] for k, v in ph.object_fields(obj).items()}
+    g, b = m.geom("object").id, m.body("object").id
+    m.geom_size[g] = fields["geom_size"]
+    m.geom_rbound[g] = fields["geom_rbound"]
+    m.body_mass[b] = fields["body_mass"]
+    m.body_inertia[b] = fields["body_inertia"]
+    mujoco.mj_setConst(m, mujoco.MjData(m))
+    return m
+
+
+def squeezed_like_reference(ph, steps: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """Objects (random sizes and masses, the slots' types) squeezed by the hand closing on them
+    from the grasp pose (contacts push and turn them), stepped by the back-end and by mj_step on
+    `reference_model`; returns (back-end qpos, reference qpos) of the object after `steps`."""
+    import mujoco
+
+    b = ph.batch_size
+    obj = sample_object_params(jax.random.PRNGKey(7), ph.types)
+    goal = object_ground_truth(ph, obj)
+    state = ph.init(obj, goal, finger_pos=jnp.full((b, 3), 0.9))
+    ctrl = jnp.concatenate([goal, jnp.full((b, 3), 1.6)], -1)
+    qpos0 = np.asarray(ph.host_qpos(state))
+    out = jax.jit(lambda s: jax.lax.fori_loop(0, steps, lambda _, x: ph.step(x, ctrl, 1), s))(state)
+    got = np.asarray(ph.host_qpos(out))[:, :7]
+    ctrl = np.asarray(full_ctrl(ctrl), np.float64)
+    want = []
+    for i in range(b):
+        m = reference_model(ph, obj, i)
+        d = mujoco.MjData(m)
+        d.qpos[:] = qpos0[i]
+        d.ctrl[:] = ctrl[i]
+        for _ in range(steps):
+            mujoco.mj_step(m, d)
+        want.append(d.qpos[:7].copy())
+    return got, np.asarray(want)

@@ -86,7 +86,7 @@ def test_resting_object_normal_force_equals_weight():
                 mujoco.mj_contactForce(m, d, c, f6)
                 fn += f6[0] * abs(d.contact[c].frame[2])
             np.testing.assert_allclose(fn, obj.mass[env] * 9.81, rtol=0.05)
-            np.testing.assert_allclose(m.body_mass[ph.obj_body], obj.mass[env], rtol=1e-6)
+            np.testing.assert_allclose(m.body_mass[ph.obj_body[t]], obj.mass[env], rtol=1e-6)
 
 
 def test_random_actions_no_nan_and_sphere_stays():
@@ -184,3 +184,47 @@ def test_harder_contact_impedance_penetrates_less():
         SceneConfig(contact_solimp=(0.9, 1.2, 0.001))
     with pytest.raises(ValueError, match="contact_solimp"):
         SceneConfig(contact_solimp=(0.9, 0.95))
+
+
+# fields mj_setConst also derives from the object that no step reads: a light's rest position
+# and dof_length (scaling of the rotational dofs for sleeping and statistics)
+_NOT_DYNAMICS = {"light_poscom0", "dof_length"}
+
+
+def test_object_fields_equal_mj_setconst():
+    """Every model constant that MuJoCo derives from the object's size, mass and inertia is
+    written per simulation, for every object type of a mixed batch, with MuJoCo's own value
+    (a stale dof_M0 once made every object move with the MJCF's default mass and inertia, and
+    the spheres' fields once went to the mount, body 1 of their model)."""
+    from tests._physics_common import reference_model
+
+    ph = make_physics(None, 6, BACKEND)
+    obj = sample_object_params(jax.random.PRNGKey(3), ph.types)
+    fields = {k: np.asarray(v, np.float64) for k, v in ph.object_fields(obj).items()}
+    for t in ph.present:
+        ph._write_objects(t, fields)
+        default = ph.models[t]
+        for k, i in enumerate(ph.slots[t]):
+            ref = reference_model(ph, obj, i)
+            derived = {
+                name
+                for name in dir(ref)
+                if not name.startswith("_")
+                and isinstance(getattr(ref, name), np.ndarray)
+                and getattr(ref, name).dtype.kind == "f"
+                and not np.array_equal(getattr(ref, name), getattr(default, name))
+            }
+            missing = derived - set(ph.expanded[t]) - _NOT_DYNAMICS
+            assert not missing, f"type {t}: not written per simulation: {sorted(missing)}"
+            for name, values in ph.expanded[t].items():
+                np.testing.assert_allclose(
+                    values[k], getattr(ref, name), rtol=1e-6, atol=1e-9, err_msg=f"{t} {name}"
+                )
+
+
+def test_squeezed_objects_move_as_mujoco_with_their_own_mass():
+    from tests._physics_common import squeezed_like_reference
+
+    got, want = squeezed_like_reference(make_physics(None, 6, BACKEND))
+    # the stale mass matrix put these 0.01-0.1 apart; float64 round-off differs by < 1e-6
+    np.testing.assert_allclose(got, want, atol=1e-5)

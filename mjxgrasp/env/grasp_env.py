@@ -47,7 +47,7 @@ class EnvConfig:
     """Every setting of the episode (SPEC sections 2-4); frozen, so no shared mutable defaults."""
 
     num_envs: int = 3
-    physics: str = "auto"  # "mjx" | "c" | "auto"
+    physics: str = "auto"  # "c" | "warp" | "mjx" | "auto" (physics.BACKEND_HELP)
     contact_framework: str = "full"
     reward_framework: str = "epsdelta"
     scene: SceneConfig = SceneConfig()

@@ -17,6 +17,7 @@ import jax  # noqa: E402
 from mjxgrasp.env import cases as case_lib  # noqa: E402
 from mjxgrasp.evaluate import export, plots, report, runner  # noqa: E402
 from mjxgrasp.evaluate.video import render_episodes  # noqa: E402
+from mjxgrasp.physics import BACKEND_HELP, BACKENDS  # noqa: E402
 from mjxgrasp.train.checkpoint import CheckpointError  # noqa: E402
 from mjxgrasp.train.frameworks import parse_frameworks  # noqa: E402
 from mjxgrasp.train.study import StudyConfig  # noqa: E402
@@ -58,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--out", default=None, help="output folder; None means RUN/eval, or runs/eval-POLICY"
     )
-    parser.add_argument("--physics", default="auto", choices=("auto", "mjx", "c"))
+    parser.add_argument("--physics", default="auto", choices=BACKENDS, help=BACKEND_HELP)
     parser.add_argument(
         "--render", type=int, default=0, metavar="N", help="GIFs of N episodes per framework"
     )

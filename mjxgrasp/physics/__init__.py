@@ -18,15 +18,20 @@ from mjxgrasp.physics.types import (
 )
 from mjxgrasp.scene.mjcf import SceneConfig
 
-BACKENDS = ("mjx", "c", "auto")
+BACKENDS = ("c", "warp", "mjx", "auto")
+BACKEND_HELP = (
+    "physics back-end: c (MuJoCo C on every CPU core, the fast path on CPUs), warp (MJX's MuJoCo "
+    "Warp: no-slip solver, for CUDA GPUs), mjx (MJX-JAX: GPU/TPU, differentiable, no no-slip "
+    "solver, so grasps creep), auto (warp where a CUDA GPU is visible, c otherwise)"
+)
 
 
 def resolve_backend(physics: str) -> str:
-    """'auto' -> 'mjx' where a GPU or TPU is visible to JAX, else 'c'."""
+    """'auto' -> 'warp' where JAX sees a CUDA GPU, else 'c' (docs/physics.md)."""
     if physics not in BACKENDS:
         raise ValueError(f"physics must be one of {BACKENDS}, got {physics!r}")
     if physics == "auto":
-        return "mjx" if jax.default_backend() in ("gpu", "cuda", "rocm", "tpu") else "c"
+        return "warp" if jax.default_backend() in ("gpu", "cuda") else "c"
     return physics
 
 
@@ -43,6 +48,10 @@ def make_physics(
         from mjxgrasp.physics.mjx_backend import MjxPhysics
 
         return MjxPhysics(cfg, batch_size, types)
+    if name == "warp":
+        from mjxgrasp.physics.warp_backend import WarpPhysics
+
+        return WarpPhysics(cfg, batch_size, types)
     from mjxgrasp.physics.c_backend import CPhysics
 
     return CPhysics(cfg, batch_size, types)
@@ -50,6 +59,7 @@ def make_physics(
 
 __all__ = [
     "BACKENDS",
+    "BACKEND_HELP",
     "CTRL_DIM",
     "ContactReadout",
     "PhysState",

@@ -38,6 +38,9 @@ class Physics:
     """
 
     backend: str = ""
+    # whether the back-end reads contacts from the scene's contact sensors (C, Warp) or from its
+    # own contact arrays (MJX-JAX)
+    contact_sensors: bool = False
 
     def __init__(self, config: SceneConfig, batch_size: int, types: np.ndarray | None = None):
         self.config = config
@@ -54,13 +57,14 @@ class Physics:
         order = np.concatenate([self.slots[t] for t in self.present])
         self._unperm = np.argsort(order)
         self.models = {
-            t: mujoco.MjModel.from_xml_string(build_mjcf(t, config, sensors=self.backend == "c"))
+            t: mujoco.MjModel.from_xml_string(build_mjcf(t, config, sensors=self.contact_sensors))
             for t in self.present
         }
         m = self.models[self.present[0]]
         self.nq, self.nv, self.nu = m.nq, m.nv, m.nu
         self.qpos_index = dict(_QPOS)
-        self.obj_body = m.body("object").id
+        # the object's body id differs between the type models (the spheres' mount comes first)
+        self.obj_body = {t: self.models[t].body("object").id for t in self.present}
         self.obj_geom = {t: self.models[t].geom("object").id for t in self.present}
         self.obj_dof = int(m.jnt_dofadr[m.joint("object").id])
 
@@ -168,8 +172,12 @@ class Physics:
         return qpos
 
     def object_fields(self, obj: ObjectParams) -> dict[str, jax.Array]:
-        """Per-env values of the object's model fields (geom size/rbound, mass, inertia and the
-        constraint scaling body/dof_invweight0 of a free body, as mj_setConst gives them)."""
+        """Per-env values of the object's model fields: every field that mj_setConst derives
+        from the object's size, mass and inertia (tests/test_physics_c.py checks them against
+        it). geom size/rbound; body mass, inertia, subtree mass; the constraint scaling
+        body/dof_invweight0 of a free body; dof_M0, the diagonal of the mass matrix at qpos0,
+        which MuJoCo C's mass matrix reads for the free body (without it the object moved with
+        the MJCF's 0.25 kg / 0.001 kg m^2 whatever its case said)."""
         inert = inertia(obj)
         m = obj.mass
         inv_rot = jnp.mean(1.0 / inert, -1)
@@ -178,11 +186,19 @@ class Physics:
             "geom_rbound": geom_rbound(obj),
             "body_mass": m,
             "body_inertia": inert,
+            "body_subtreemass": m,
             "body_invweight0": jnp.stack([1.0 / m, inv_rot], -1),
             "dof_invweight0": jnp.concatenate(
                 [jnp.repeat((1.0 / m)[:, None], 3, -1), jnp.repeat(inv_rot[:, None], 3, -1)], -1
             ),
+            "dof_M0": jnp.concatenate([jnp.repeat(m[:, None], 3, -1), inert], -1),
         }
+
+    def world_subtreemass(self, t: int, mass: jax.Array) -> jax.Array:
+        """Subtree mass of the world body (everything) with the object's mass `mass`."""
+        model = self.models[t]
+        rest = float(model.body_subtreemass[0] - model.body_mass[self.obj_body[t]])
+        return rest + mass
 
     def _init(self, obj, qpos, ctrl) -> PhysState:  # pragma: no cover - abstract
         raise NotImplementedError

@@ -21,27 +21,31 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from mjxgrasp.physics.base import Physics
+from mjxgrasp.physics.sensors import sensor_layout, sensor_slots
 from mjxgrasp.physics.types import NU, PhysState, aggregate_readout, full_ctrl
-from mjxgrasp.scene.mjcf import LINK_BODIES, num_slots_c
 
-_FIELDS = 13  # found, force(3, contact frame), pos(3), normal(3), tangent(3)
 # object model fields written per simulation, and their per-env ndim in Physics.object_fields
 _EXPANDED = (
     "geom_size",
     "geom_rbound",
     "geom_aabb",
+    "bvh_aabb",
     "body_mass",
     "body_inertia",
+    "body_subtreemass",
     "body_invweight0",
     "dof_invweight0",
+    "dof_M0",
 )
 _FIELD_NDIM = {
     "geom_size": 2,
     "geom_rbound": 1,
     "body_mass": 1,
     "body_inertia": 2,
+    "body_subtreemass": 1,
     "body_invweight0": 2,
     "dof_invweight0": 2,
+    "dof_M0": 2,
 }
 
 
@@ -49,6 +53,7 @@ class CPhysics(Physics):
     """MuJoCo C back-end (all CPU cores), usable inside jit through pure_callback."""
 
     backend = "c"
+    contact_sensors = True
     # "expand_dims": an outer jax.vmap becomes one call on n x B sims (bench/physics.py
     # --vmap measures it against "sequential", one call per model)
     vmap_method = "expand_dims"
@@ -63,27 +68,9 @@ class CPhysics(Physics):
         sims = self._sims_for(1)
         self.batches = {t: sims[t][0] for t in self.present}
         self.expanded = {t: sims[t][1] for t in self.present}
-        m0 = self.models[self.present[0]]
         # row length differs between the type models; rows are padded to the longest
         self.nstate = max(bt.nstate for bt in self.batches.values())
-        # sensor layout (same in all models for the link sensors)
-        link_adr = [int(m0.sensor_adr[m0.sensor(f"c_{b}").id]) for b in LINK_BODIES]
-        cols, link = [], []
-        for li, b in enumerate(LINK_BODIES):
-            for k in range(num_slots_c(b)):
-                cols.append(link_adr[li] + k * _FIELDS)
-                link.append(li)
-        self._slot_adr = np.asarray(cols)
-        self._slot_link = np.asarray(link)
-        self._ground_adr = {
-            t: int(self.models[t].sensor_adr[self.models[t].sensor("c_ground").id])
-            for t in self.present
-        }
-        self._mount_adr = {
-            t: int(self.models[t].sensor_adr[self.models[t].sensor("c_mount").id])
-            for t in self.present
-            if t == 2
-        }
+        self.sensors = {t: sensor_layout(self.models[t]) for t in self.present}
         self.nsens = max(self.models[t].nsensordata for t in self.present)
 
     # ---- host side ----------------------------------------------------------------------------
@@ -101,7 +88,7 @@ class CPhysics(Physics):
 
     def _write_objects(self, t: int, fields: dict[str, np.ndarray], n: int = 1) -> None:
         _, ex, idx = self._sims_for(n)[t]
-        g, b, dof = self.obj_geom[t], self.obj_body, self.obj_dof
+        g, b, dof = self.obj_geom[t], self.obj_body[t], self.obj_dof
         gs = fields["geom_size"][idx]
         ex["geom_size"][:, g] = gs
         ex["geom_rbound"][:, g] = fields["geom_rbound"][idx]
@@ -111,11 +98,19 @@ class CPhysics(Physics):
             half = np.stack([gs[:, 0], gs[:, 0], gs[:, 1]], -1)
         elif t == 2:
             half = np.repeat(gs[:, :1], 3, -1)
-        ex["geom_aabb"][:, g] = np.concatenate([np.zeros_like(half), half], -1)
-        ex["body_mass"][:, b] = fields["body_mass"][idx]
+        aabb = np.concatenate([np.zeros_like(half), half], -1)
+        ex["geom_aabb"][:, g] = aabb
+        # the object body's bounding-volume tree is its one geom, at the body origin
+        node = int(self.models[t].body_bvhadr[b])
+        ex["bvh_aabb"][:, node] = aabb
+        mass = fields["body_mass"][idx]
+        ex["body_mass"][:, b] = mass
         ex["body_inertia"][:, b] = fields["body_inertia"][idx]
+        ex["body_subtreemass"][:, b] = mass
+        ex["body_subtreemass"][:, 0] = self.world_subtreemass(t, mass)
         ex["body_invweight0"][:, b] = fields["body_invweight0"][idx]
         ex["dof_invweight0"][:, dof : dof + 6] = fields["dof_invweight0"][idx]
+        ex["dof_M0"][:, dof : dof + 6] = fields["dof_M0"][idx]
 
     def _host(self, rows_u32, fields, ctrl_full, qpos_init, n_substeps):
         """Numpy side of a call. Arguments may carry extra leading axes (vmap_method
@@ -193,19 +188,17 @@ class CPhysics(Physics):
         return new_rows, self._readout(sens, qpos, qvel, time)
 
     def _readout(self, sens, qpos, qvel, time):
-        slot = sens[:, self._slot_adr[:, None] + np.arange(_FIELDS)[None]]  # (B, S, 13)
-        found = slot[..., 0] > 0
-        f_cf, pos, normal, tan = slot[..., 1:4], slot[..., 4:7], slot[..., 7:10], slot[..., 10:13]
-        t2 = jnp.cross(normal, tan)
-        force = f_cf[..., :1] * normal + f_cf[..., 1:2] * tan + f_cf[..., 2:3] * t2
+        # the link sensors sit at the same addresses in every type's model
+        layout = self.sensors[self.present[0]]
+        found, force, pos, normal = sensor_slots(layout, sens)
         ground = jnp.zeros(self.batch_size, bool)
         mount = jnp.zeros(self.batch_size, bool)
         for t in self.present:
-            idx = self.slots[t]
-            ground = ground.at[idx].set(sens[idx, self._ground_adr[t]] > 0)
-            if t in self._mount_adr:
-                mount = mount.at[idx].set(sens[idx, self._mount_adr[t]] > 0)
-        fn = jax.vmap(lambda *a: aggregate_readout(self._slot_link, *a))
+            idx, lay = self.slots[t], self.sensors[t]
+            ground = ground.at[idx].set(sens[idx, lay.ground_adr] > 0)
+            if lay.mount_adr is not None:
+                mount = mount.at[idx].set(sens[idx, lay.mount_adr] > 0)
+        fn = jax.vmap(lambda *a: aggregate_readout(layout.slot_link, *a))
         return fn(found, force, pos, normal, qpos, qvel, ground, mount, time)
 
     # ---- interface ----------------------------------------------------------------------------

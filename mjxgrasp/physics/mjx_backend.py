@@ -100,7 +100,7 @@ class MjxPhysics(Physics):
     # ---- per env, unbatched -----------------------------------------------------------------
     def _model(self, t: int, fields: dict) -> mjx.Model:
         mx = self.mx[t]
-        g, b, dof = self.obj_geom[t], self.obj_body, self.obj_dof
+        g, b, dof = self.obj_geom[t], self.obj_body[t], self.obj_dof
         return mx.replace(
             geom_size=jnp.asarray(mx.geom_size).at[g].set(fields["geom_size"]),
             geom_rbound=jnp.asarray(mx.geom_rbound).at[g].set(fields["geom_rbound"]),

@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import sys
 
+from mjxgrasp.physics import BACKEND_HELP, BACKENDS
 from mjxgrasp.train.frameworks import FRAMEWORKS, GROUPS
 from mjxgrasp.train.study import PRESETS, StudyConfig, load_config_file, preset, run_study
 
@@ -34,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULTS.envs_per_model,
         help="parallel envs per model (a multiple of 3: object types in equal thirds)",
     )
-    parser.add_argument("--physics", default=DEFAULTS.physics, choices=("auto", "mjx", "c"))
+    parser.add_argument("--physics", default=DEFAULTS.physics, choices=BACKENDS, help=BACKEND_HELP)
     parser.add_argument("--config", default=None, help="TOML file (configs/NAME.toml)")
     parser.add_argument("--preset", default=None, choices=sorted(PRESETS), help="named settings")
     parser.add_argument("--out", default="runs/default", help="run folder (logs, checkpoints)")
