@@ -255,3 +255,40 @@ def test_every_nested_env_section_from_toml(tmp_path):
     path.write_text("[env.bounds]\nforces = [-60.0, 60.0]\n")
     with pytest.raises(ValueError, match=r"unknown key 'forces' in \[env.bounds\]; valid: .*force"):
         load_config_file(str(path))
+
+
+@pytest.mark.parametrize("argv", [["--seed", "3"], ["--step", "99"], ["--frame", "all"]])
+def test_cli_refuses_abbreviated_flags(argv, capsys):
+    """An abbreviation was once accepted and then ignored (--seed 3 trained 40 models)."""
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    assert exit_info.value.code == 2
+    assert "unrecognized arguments" in capsys.readouterr().err
+
+
+def test_eval_cli_refuses_abbreviated_flags():
+    from mjxgrasp.evaluate import cli as eval_cli
+
+    with pytest.raises(SystemExit):
+        eval_cli.build_parser().parse_args(["--polic", "scripted"])
+
+
+def test_sigterm_acts_as_ctrl_c_inside_the_driver_loop():
+    """SIGTERM raises KeyboardInterrupt inside the block (the driver then saves the last
+    completed chunk, as on Ctrl-C); a second SIGTERM is ignored while that save runs; the
+    previous handler is back afterwards. (Python runs the handler in this thread right after
+    os.kill returns.)"""
+    import os
+    import signal
+
+    from mjxgrasp.train.study import sigterm_as_interrupt
+
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt), sigterm_as_interrupt():
+        os.kill(os.getpid(), signal.SIGTERM)
+    with sigterm_as_interrupt():
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGTERM)
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+        os.kill(os.getpid(), signal.SIGTERM)  # ignored: no exception, the process lives on
+    assert signal.getsignal(signal.SIGTERM) == before

@@ -30,8 +30,10 @@ MASS_BINS = 3
 
 
 def build_parser() -> argparse.ArgumentParser:
+    # no abbreviations: "--seed 3" must not silently stand for "--seeds 3" (or be dropped)
     parser = argparse.ArgumentParser(
         prog="eval.py",
+        allow_abbrev=False,
         description=(
             "Test every model of a training run on a case suite (default: the project's seeded "
             "240 cases) in one jitted, vmapped pass, deterministically; or a baseline policy."

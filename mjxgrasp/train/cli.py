@@ -14,8 +14,10 @@ DEFAULTS = StudyConfig()
 
 
 def build_parser() -> argparse.ArgumentParser:
+    # no abbreviations: "--seed 3" must not silently stand for "--seeds 3" (or be dropped)
     parser = argparse.ArgumentParser(
         prog="train.py",
+        allow_abbrev=False,
         description=(
             "Train SAC grasp-refinement models: every framework x every seed in one process. "
             f"Frameworks: {', '.join(FRAMEWORKS)}; groups: {', '.join(GROUPS)}."

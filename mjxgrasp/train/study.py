@@ -16,8 +16,12 @@ import hashlib
 import json
 import math
 import os
+import signal
+import threading
 import time
 import tomllib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import jax
@@ -481,6 +485,27 @@ class Study:
         return summary
 
 
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Inside the block SIGTERM (a closing shell, `kill`, a scheduler's stop) acts as Ctrl-C:
+    the driver saves the last completed chunk and exits, so a run can be carried across stops
+    with --resume. The previous handler comes back after the block (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        # a second SIGTERM must not cut short the checkpoint that the first one asks for
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def run_study(config: StudyConfig, out: str, resume: bool = False, progress: bool = True) -> dict:
     """Train every model of `config`, writing into `out`. Returns a small summary dict."""
     study = Study(config, out)
@@ -506,38 +531,39 @@ def run_study(config: StudyConfig, out: str, resume: bool = False, progress: boo
     episodes = successes = 0
     chunks = 0
     started = time.time()
-    try:
-        while done < total:
-            n = min(config.chunk_iters, total - done)
-            new_states, logs = study.chunk_fn(n)(states)
-            jax.block_until_ready(new_states)
-            states = new_states
-            summary = study.write_logs(logs, done, n)
-            done += n
-            chunks += 1
-            env_steps = done * study.steps_per_iter * config.envs_per_model
-            for framework, scalars in summary["framework_scalars"].items():
-                for name, value in scalars.items():
-                    if math.isfinite(value):
-                        writers[framework].add_scalar(name, value, env_steps)
-                writers[framework].flush()
-            episodes += summary["episodes"]
-            successes += summary["successes"]
-            if chunks % config.checkpoint_every == 0 or done == total:
-                study.save(states, done)
+    with sigterm_as_interrupt():
+        try:
+            while done < total:
+                n = min(config.chunk_iters, total - done)
+                new_states, logs = study.chunk_fn(n)(states)
+                jax.block_until_ready(new_states)
+                states = new_states
+                summary = study.write_logs(logs, done, n)
+                done += n
+                chunks += 1
+                env_steps = done * study.steps_per_iter * config.envs_per_model
+                for framework, scalars in summary["framework_scalars"].items():
+                    for name, value in scalars.items():
+                        if math.isfinite(value):
+                            writers[framework].add_scalar(name, value, env_steps)
+                    writers[framework].flush()
+                episodes += summary["episodes"]
+                successes += summary["successes"]
+                if chunks % config.checkpoint_every == 0 or done == total:
+                    study.save(states, done)
+                if bar is not None:
+                    bar.update(n)
+                    rate = summary["successes"] / max(summary["episodes"], 1)
+                    bar.set_postfix(episodes=episodes, success=f"{rate:.2f}")
+        except KeyboardInterrupt:
+            study.save(states, done)
             if bar is not None:
-                bar.update(n)
-                rate = summary["successes"] / max(summary["episodes"], 1)
-                bar.set_postfix(episodes=episodes, success=f"{rate:.2f}")
-    except KeyboardInterrupt:
-        study.save(states, done)
-        if bar is not None:
-            bar.close()
-        print(
-            f"\ninterrupted: checkpoint of iteration {done}/{total} in {study.checkpoint_path()}; "
-            "continue with --resume"
-        )
-        raise
+                bar.close()
+            print(
+                f"\ninterrupted: checkpoint of iteration {done}/{total} in {study.checkpoint_path()}; "
+                "continue with --resume"
+            )
+            raise
     if bar is not None:
         bar.close()
     for writer in writers.values():

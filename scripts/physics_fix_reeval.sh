@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# The committed models and baselines re-run under the corrected C physics (issue 14: the C
+# back-end now writes the object's dof_M0 / subtree mass, and the spheres' fields to the sphere;
+# docs/physics.md). The models were trained under the old physics; this measures what the
+# corrected physics does to the same actors. Output: results/physics-fix/<name>/ (eval.py's).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+py=.venv/bin/python
+paper=../shared/reference/paper_test_cases.csv
+out=results/physics-fix
+run() { local name=$1; shift; [ -f "$out/$name/summary.md" ] || $py eval.py --no-plots --physics c --out "$out/$name" "$@"; }
+run scripted-suite --policy scripted
+run scripted-paper --policy scripted --cases "$paper"
+run cpu-study-suite --actors results/cpu-study/eval-suite/actors
+run cpu-study-wrist-suite --actors results/cpu-study-wrist/eval-suite/actors
+run cpu-study-paper --actors results/cpu-study/eval-suite/actors --cases "$paper"
+run cpu-study-wrist-paper --actors results/cpu-study-wrist/eval-suite/actors --cases "$paper"
