@@ -292,3 +292,21 @@ def test_sigterm_acts_as_ctrl_c_inside_the_driver_loop():
         assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
         os.kill(os.getpid(), signal.SIGTERM)  # ignored: no exception, the process lives on
     assert signal.getsignal(signal.SIGTERM) == before
+
+
+def test_checkpoint_write_removes_killed_writers_temporaries_and_is_world_readable(tmp_path):
+    """A kill -9 mid-write once left .ckpt-*.npz files (gigabytes at the study's size) that
+    nothing removed, and checkpoints had mkstemp's mode 0600."""
+    import stat
+
+    leftover = tmp_path / ".ckpt-abcd1234.npz"
+    leftover.write_bytes(b"torn")
+    unrelated = tmp_path / "keep.npz"
+    unrelated.write_bytes(b"x")
+    old_umask = os.umask(0o022)
+    try:
+        save_checkpoint(tmp_path / "checkpoint.npz", {"w": np.ones(3)}, {"iterations_done": 1})
+    finally:
+        os.umask(old_umask)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.npz", "keep.npz"]
+    assert stat.S_IMODE((tmp_path / "checkpoint.npz").stat().st_mode) == 0o644

@@ -20,6 +20,7 @@ import numpy as np
 
 _KEY_PREFIX = "__key__/"
 _META = "__meta__"
+_TEMPORARY_PREFIX, _TEMPORARY_SUFFIX = ".ckpt-", ".npz"
 
 
 class CheckpointError(RuntimeError):
@@ -38,7 +39,10 @@ def save_checkpoint(path: str | os.PathLike, tree: Any, meta: dict | None = None
     """Write `tree` (and a JSON-serialisable `meta` dict) to `path` atomically.
 
     The file is written to a temporary file in the same folder, flushed and fsynced, then renamed
-    over `path`, so a crash leaves either the old or the new checkpoint, never a torn one.
+    over `path`, so a crash leaves either the old or the new checkpoint, never a torn one. The
+    temporary files of writers killed mid-write (kill -9; gigabytes at the study's size) are
+    removed once the new checkpoint is in place. The file gets the usual mode (0644 under umask
+    022), not mkstemp's 0600.
     """
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
@@ -51,17 +55,37 @@ def save_checkpoint(path: str | os.PathLike, tree: Any, meta: dict | None = None
         else:
             arrays[name] = np.asarray(leaf)
     arrays[_META] = np.frombuffer(json.dumps(meta or {}).encode(), dtype=np.uint8)
-    handle, temporary = tempfile.mkstemp(prefix=".ckpt-", suffix=".npz", dir=directory)
+    handle, temporary = tempfile.mkstemp(
+        prefix=_TEMPORARY_PREFIX, suffix=_TEMPORARY_SUFFIX, dir=directory
+    )
     try:
         with os.fdopen(handle, "wb") as stream:
             np.savez(stream, **arrays)
             stream.flush()
             os.fsync(stream.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)
         os.replace(temporary, path)
     except BaseException:
         if os.path.exists(temporary):
             os.unlink(temporary)
         raise
+    remove_stale_temporaries(directory)
+
+
+def remove_stale_temporaries(directory: str | os.PathLike) -> list[str]:
+    """Delete the temporary files that killed checkpoint writers left in `directory`; returns
+    their names. (A run folder has one writer, so none of them is still being written.)"""
+    removed = []
+    for name in os.listdir(directory):
+        if name.startswith(_TEMPORARY_PREFIX) and name.endswith(_TEMPORARY_SUFFIX):
+            try:
+                os.unlink(os.path.join(directory, name))
+                removed.append(name)
+            except FileNotFoundError:
+                pass
+    return removed
 
 
 def load_meta(path: str | os.PathLike) -> dict:
