@@ -16,3 +16,26 @@ def ground_truth_cuboids(n: int) -> case_lib.GraspCase:
         trans_l2_error=jnp.zeros(n),
         rot_l2_error=jnp.zeros(n),
     )
+
+
+def read_tensorboard_scalars(folder) -> dict[str, list[tuple[int, float]]]:
+    """Every scalar in the TensorBoard event files of `folder`, read back with tensorboardX's
+    Event protocol buffer from the TFRecord framing (8-byte length, 4-byte CRC, the record,
+    4-byte CRC): {tag: [(step, value), ...]}."""
+    import pathlib
+    import struct
+
+    from tensorboardX.proto.event_pb2 import Event
+
+    scalars: dict[str, list[tuple[int, float]]] = {}
+    for path in sorted(pathlib.Path(folder).glob("events.out.tfevents.*")):
+        data = path.read_bytes()
+        offset = 0
+        while offset < len(data):
+            (length,) = struct.unpack("<Q", data[offset : offset + 8])
+            record = data[offset + 12 : offset + 12 + length]
+            offset += 12 + length + 4
+            event = Event.FromString(record)
+            for value in event.summary.value:
+                scalars.setdefault(value.tag, []).append((event.step, value.simple_value))
+    return scalars

@@ -147,6 +147,14 @@ def _leaves(tree):
 def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
     straight = run_study(TINY, str(tmp_path / "straight"), progress=False)
     assert straight["iterations"] == 2
+    # TensorBoard holds the framework's figures against env steps (was a 40-byte header only)
+    from _env_common import read_tensorboard_scalars
+
+    board = read_tensorboard_scalars(tmp_path / "straight" / "tensorboard" / "epsdelta-none")
+    for tag in ("reward/total", "reward/eps_force", "sac/critic_loss", "sac/entropy_coefficient"):
+        assert tag in board, sorted(board)
+        assert all(np.isfinite(v) for _, v in board[tag])
+    assert [step for step, _ in board["reward/total"]] == [33, 66]  # env steps: 11 x 3 envs an iteration
     reference = Study(TINY, str(tmp_path / "straight"))
     final, done = reference.restore()
     assert done == 2

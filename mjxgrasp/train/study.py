@@ -482,7 +482,34 @@ class Study:
             summary["framework_success"][g.framework] = (
                 successes / episodes if episodes else math.nan
             )
+            summary["framework_scalars"][g.framework] = framework_scalars(
+                step_logs, update_logs, successes, episodes, returns
+            )
         return summary
+
+
+def framework_scalars(
+    step_logs: dict, update_logs: dict, successes: int, episodes: int, returns: list[float]
+) -> dict[str, float]:
+    """One chunk's TensorBoard figures of a framework, means over its seeds: success and return
+    of the episodes that ended, every reward term per env step, and the SAC losses and entropy
+    coefficient of the iterations that updated."""
+    scalars = {}
+    if episodes:
+        scalars["episodes/success"] = successes / episodes
+        scalars["episodes/return"] = float(np.mean(returns))
+    for name, values in step_logs["metrics"].items():
+        if name.startswith("reward_"):
+            scalars[f"reward/{name.removeprefix('reward_')}"] = float(np.mean(values))
+    updated = np.asarray(update_logs["updated"], bool)
+    if updated.any():
+        for name, label in (
+            ("critic_loss", "sac/critic_loss"),
+            ("actor_loss", "sac/actor_loss"),
+            ("ent_coef", "sac/entropy_coefficient"),
+        ):
+            scalars[label] = float(np.mean(np.asarray(update_logs[name])[updated]))
+    return scalars
 
 
 @contextmanager
