@@ -154,7 +154,10 @@ def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
     for tag in ("reward/total", "reward/eps_force", "sac/critic_loss", "sac/entropy_coefficient"):
         assert tag in board, sorted(board)
         assert all(np.isfinite(v) for _, v in board[tag])
-    assert [step for step, _ in board["reward/total"]] == [33, 66]  # env steps: 11 x 3 envs an iteration
+    assert [step for step, _ in board["reward/total"]] == [
+        33,
+        66,
+    ]  # env steps: 11 x 3 envs an iteration
     reference = Study(TINY, str(tmp_path / "straight"))
     final, done = reference.restore()
     assert done == 2
@@ -318,3 +321,26 @@ def test_checkpoint_write_removes_killed_writers_temporaries_and_is_world_readab
         os.umask(old_umask)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.npz", "keep.npz"]
     assert stat.S_IMODE((tmp_path / "checkpoint.npz").stat().st_mode) == 0o644
+
+
+def test_resume_reads_the_runs_config_and_names_a_contradicting_flag(tmp_path, capsys):
+    """`train.py --out RUN --resume` once needed every original flag again."""
+    out = str(tmp_path / "run")
+    Study(TINY, out).write_config()
+    parser = cli.build_parser()
+    argv = ["--out", out, "--resume"]
+    resumed = cli.config_from_args(parser.parse_args(argv), argv)
+    assert resumed.fingerprint() == TINY.fingerprint()
+    assert resumed.seeds == 2 and resumed.frameworks == ("epsdelta-none",)
+    # a flag that agrees with the run is fine; one that contradicts it is refused by name
+    same = argv + ["--seeds", "2"]
+    assert cli.config_from_args(parser.parse_args(same), same).seeds == 2
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv + ["--seeds", "3"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "seeds = 3" in err and "the run has 2" in err
+    # a truncated config.json is named
+    (tmp_path / "run" / "config.json").write_text('{"config": {"seeds": 2, "fra')
+    with pytest.raises(ValueError, match="config.json is not a config written by train.py"):
+        cli.config_from_args(parser.parse_args(argv), argv)

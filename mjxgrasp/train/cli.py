@@ -4,11 +4,20 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+import os
 import sys
 
 from mjxgrasp.physics import BACKEND_HELP, BACKENDS
 from mjxgrasp.train.frameworks import FRAMEWORKS, GROUPS
-from mjxgrasp.train.study import PRESETS, StudyConfig, load_config_file, preset, run_study
+from mjxgrasp.train.study import (
+    PRESETS,
+    StudyConfig,
+    config_from_saved,
+    load_config_file,
+    preset,
+    run_study,
+)
 
 DEFAULTS = StudyConfig()
 
@@ -46,23 +55,68 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_FLAG_FIELDS = (
+    ("--frameworks", "frameworks"),
+    ("--seeds", "seeds"),
+    ("--steps", "steps"),
+    ("--envs-per-model", "envs_per_model"),
+    ("--physics", "physics"),
+)
+
+
+def _overrides(args: argparse.Namespace, argv: list[str]) -> dict:
+    given = {a.split("=")[0] for a in argv if a.startswith("--")}
+    return {field: getattr(args, field) for flag, field in _FLAG_FIELDS if flag in given}
+
+
+def _first_difference(a: dict, b: dict, prefix: str = "") -> tuple[str, object, object] | None:
+    for key in sorted(set(a) | set(b)):
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, dict) and isinstance(y, dict):
+            found = _first_difference(x, y, f"{prefix}{key}.")
+            if found:
+                return found
+        elif x != y:
+            return f"{prefix}{key}", x, y
+    return None
+
+
+def saved_run_config(out: str) -> StudyConfig | None:
+    """The StudyConfig of the run in `out` (its config.json), or None if it has none."""
+    path = os.path.join(out, "config.json")
+    if not os.path.isfile(path):
+        return None
+    try:
+        with open(path) as handle:
+            return config_from_saved(json.load(handle)["config"])
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{path} is not a config written by train.py: {error}") from error
+
+
 def config_from_args(args: argparse.Namespace, argv: list[str]) -> StudyConfig:
-    """Preset, then config file, then every flag given explicitly on the command line."""
-    config = preset(args.preset) if args.preset else StudyConfig()
+    """Preset, then config file, then every flag given explicitly on the command line. With
+    --resume the run's own config.json is the base instead, and a flag, preset or config file
+    that would change a setting of the run is refused, naming the setting."""
+    saved = saved_run_config(args.out) if args.resume else None
+    if saved is None:
+        config = preset(args.preset) if args.preset else StudyConfig()
+        if args.config:
+            config = load_config_file(args.config, config)
+        return dataclasses.replace(config, **_overrides(args, argv))
+    config = saved
+    if args.preset:
+        config = preset(args.preset)
     if args.config:
         config = load_config_file(args.config, config)
-    given = {a.split("=")[0] for a in argv if a.startswith("--")}
-    overrides = {}
-    for flag, field in (
-        ("--frameworks", "frameworks"),
-        ("--seeds", "seeds"),
-        ("--steps", "steps"),
-        ("--envs-per-model", "envs_per_model"),
-        ("--physics", "physics"),
-    ):
-        if flag in given:
-            overrides[field] = getattr(args, field)
-    return dataclasses.replace(config, **overrides)
+    config = dataclasses.replace(config, **_overrides(args, argv))
+    if config.fingerprint() != saved.fingerprint():
+        where, run_value, given = _first_difference(saved.to_dict(), config.to_dict())
+        raise ValueError(
+            f"--resume continues the run in {args.out} as its config.json says; the command "
+            f"line sets {where} = {given!r} where the run has {run_value!r}: drop that flag "
+            "(or --preset / --config), or train into another --out"
+        )
+    return config
 
 
 def main(argv: list[str] | None = None) -> int:
