@@ -344,3 +344,30 @@ def test_resume_reads_the_runs_config_and_names_a_contradicting_flag(tmp_path, c
     (tmp_path / "run" / "config.json").write_text('{"config": {"seeds": 2, "fra')
     with pytest.raises(ValueError, match="config.json is not a config written by train.py"):
         cli.config_from_args(parser.parse_args(argv), argv)
+
+
+@pytest.mark.parametrize(
+    ("toml", "message"),
+    [
+        ('[sac]\nlearning_rate = "fast"\n', "[sac] learning_rate = 'fast': must be a number"),
+        ("frameworks = 3\n", "frameworks = 3: must be a string or a list"),
+        ('learning_starts = "64"\n', "learning_starts = '64': must be an integer"),
+        ("learning_starts = -1\n", "learning_starts must be an integer >= 0, got -1"),
+        ("buffer_size = 0\n", "buffer_size must be an integer >= 1 or left out, got 0"),
+        ("seeds = true\n", "seeds = True: must be an integer"),
+        ("[env.scene]\ncontact_solimp = 0.9\n", "[env.scene] contact_solimp = 0.9: must be a list"),
+    ],
+)
+def test_bad_config_values_name_the_key_the_value_and_what_is_valid(
+    tmp_path, toml, message, capsys
+):
+    """Each of these once ended in an unrelated TypeError or a 20-line traceback."""
+    path = tmp_path / "bad.toml"
+    path.write_text(toml)
+    with pytest.raises(ValueError) as error:
+        load_config_file(str(path))
+    assert str(path) in str(error.value) and message in str(error.value)
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["--config", str(path)])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err

@@ -20,6 +20,8 @@ import signal
 import threading
 import time
 import tomllib
+import types
+import typing
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -68,10 +70,27 @@ class StudyConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "frameworks", parse_frameworks(self.frameworks))
-        for name in ("seeds", "steps", "envs_per_model", "chunk_iters", "checkpoint_every"):
+        for name in (
+            "seeds",
+            "steps",
+            "envs_per_model",
+            "chunk_iters",
+            "checkpoint_every",
+            "train_freq",
+        ):
             value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        for name, low in (("learning_starts", 0), ("first_seed", 0)):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        for name in ("buffer_size", "reset_pool"):
+            value = getattr(self, name)
+            if value is not None and (
+                not isinstance(value, int) or isinstance(value, bool) or value < 1
+            ):
+                raise ValueError(f"{name} must be an integer >= 1 or left out, got {value!r}")
         if self.envs_per_model % 3:
             raise ValueError(
                 f"envs_per_model must be a multiple of 3, got {self.envs_per_model}: a model's "
@@ -194,6 +213,43 @@ def _check_keys(section: str, given: dict, cls) -> None:
     for key in given:
         if key not in valid:
             raise ValueError(f"unknown key {key!r} in [{section}]; valid: {', '.join(valid)}")
+    _check_types(section, given, cls)
+
+
+_TYPE_WORDS = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}
+
+
+def _allowed(hint: Any) -> tuple[type, ...]:
+    """The plain types a TOML value may have for a field of type `hint`."""
+    origin = typing.get_origin(hint)
+    if origin in (types.UnionType, typing.Union):
+        return tuple(t for arg in typing.get_args(hint) for t in _allowed(arg))
+    if hint is type(None):
+        return (type(None),)
+    if origin is tuple or hint is tuple:
+        return (list, tuple)
+    if hint is float:
+        return (float, int)
+    return (origin or hint,)
+
+
+def _check_types(section: str, given: dict, cls) -> None:
+    """Each value has its field's type (a string where a number belongs is named as such, not
+    found later as "'>' not supported between 'str' and 'int'")."""
+    hints = typing.get_type_hints(cls)
+    for key, value in given.items():
+        if dataclasses.is_dataclass(hints.get(key)):
+            continue
+        # frameworks may also be one comma-separated string (configs/smoke.toml)
+        allowed = (str, list, tuple) if key == "frameworks" else _allowed(hints[key])
+        ok = isinstance(value, allowed) and not (isinstance(value, bool) and bool not in allowed)
+        if not ok:
+            words = [_TYPE_WORDS.get(t, t.__name__) for t in allowed if t is not type(None)]
+            words = list(dict.fromkeys("a list" if w in ("list", "tuple") else w for w in words))
+            if type(None) in allowed:
+                words.append("left out (None)")
+            where = f"[{section}] " if section else ""
+            raise ValueError(f"{where}{key} = {value!r}: must be {' or '.join(words)}")
 
 
 def _tuples(value: Any) -> Any:
@@ -216,6 +272,7 @@ def config_from_dict(values: dict[str, Any], base: StudyConfig | None = None) ->
                 f"unknown key {key!r}; valid top-level keys: {', '.join(study_keys)} and the "
                 "sections [env], [env.scene], [env.rewards], [env.bounds], [env.ranges], [sac]"
             )
+    _check_types("", values, StudyConfig)
     _check_keys("env", env_values, EnvConfig)
     for name, section in nested.items():
         _check_keys(f"env.{name}", section, _ENV_SECTIONS[name])
