@@ -182,6 +182,20 @@ def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
         assert (tmp_path / "straight" / name).read_text() == (
             tmp_path / "resumed" / name
         ).read_text()
+    # a run killed after writing a chunk's logs but before its first checkpoint (a torn row at
+    # the end): resumed, or started again without --resume, its logs equal the straight run's
+    for name, resume in (("died", True), ("died-again", False)):
+        died = Study(TINY, str(tmp_path / name))
+        died.write_config()
+        _, logs = died.chunk_fn(1)(died.init_states())
+        died.write_logs(logs, 0, 1)
+        with open(died.log_path("epsdelta-none", 0), "a") as handle:
+            handle.write("epsdelta-none,0,3")
+        again_run = run_study(TINY, str(tmp_path / name), resume=resume, progress=False)
+        assert again_run["iterations"] == 2
+        for seed in (0, 1):
+            log = f"logs/epsdelta-none/seed_{seed:03d}.csv"
+            assert (tmp_path / name / log).read_text() == (tmp_path / "straight" / log).read_text()
     # a second fresh run into the same folder is refused; resuming with other settings is refused
     with pytest.raises(FileExistsError, match="--resume"):
         run_study(TINY, str(tmp_path / "resumed"), progress=False)

@@ -461,7 +461,8 @@ class Study:
         return self.place(tuple(tree[g.framework] for g in self.groups)), done
 
     def _truncate_logs(self, env_steps: int) -> None:
-        """Drop log rows written after the checkpoint (they will be produced again)."""
+        """Drop log rows written after the checkpoint (they will be produced again), and a row
+        torn by a kill mid-write."""
         for g in self.groups:
             for seed in g.seeds:
                 path = self.log_path(g.framework, int(seed))
@@ -472,7 +473,7 @@ class Study:
                     fields = rows[0].keys() if rows else None
                 if fields is None:
                     continue
-                keep = [r for r in rows if int(r["env_steps"]) <= env_steps]
+                keep = [r for r in rows if _env_steps_of(r) <= env_steps]
                 with open(path, "w", newline="") as handle:
                     writer = csv.DictWriter(handle, fieldnames=list(fields))
                     writer.writeheader()
@@ -590,18 +591,34 @@ def sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def _env_steps_of(row: dict) -> float:
+    try:
+        return int(row["env_steps"])
+    except (KeyError, TypeError, ValueError):
+        return math.inf  # a row torn by a kill mid-write
+
+
 def run_study(config: StudyConfig, out: str, resume: bool = False, progress: bool = True) -> dict:
-    """Train every model of `config`, writing into `out`. Returns a small summary dict."""
+    """Train every model of `config`, writing into `out`. Returns a small summary dict.
+
+    The logs always agree with the checkpoint: a resume drops the rows written after it, and a
+    run that died before its first checkpoint (its config.json and logs but no checkpoint)
+    starts again from the beginning, with or without --resume, without its old rows."""
     study = Study(config, out)
+    has_checkpoint = os.path.isfile(study.checkpoint_path())
+    if resume and not has_checkpoint and os.path.isfile(os.path.join(out, "config.json")):
+        print(f"{out} has no checkpoint yet (the run stopped before its first): starting over")
+        resume = False
     if resume:
         states, done = study.restore()
     else:
-        if os.path.isfile(study.checkpoint_path()):
+        if has_checkpoint:
             raise FileExistsError(
                 f"{out} already holds a run ({CHECKPOINT}); pass --resume to continue it or choose "
                 "another --out"
             )
         states, done = study.init_states(), 0
+        study._truncate_logs(0)  # rows of a run that died before its first checkpoint
     study.write_config()
     total = study.num_iters
     bar = None
