@@ -17,5 +17,5 @@ for name in "$@"; do
     [[ -f $run/checkpoint.npz ]] && resume=(--resume)
     .venv/bin/python train.py --preset cpu-study --frameworks "$frameworks" --seeds "$seeds" \
         --config "$config" --out "$run" --no-progress "${resume[@]}"
-    .venv/bin/python eval.py --run "$run" --out "results/attempts/$out" --export
+    .venv/bin/python eval.py --run "$run" --out "results/attempts/$out" --export --force
 done

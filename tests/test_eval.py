@@ -187,6 +187,11 @@ def test_baselines_run_without_a_run(small_suite, tmp_path):
     )
     table = report.read_cases_csv(os.path.join(out, "cases.csv"))
     assert set(table["framework"]) == {"scripted"} and len(table["seed"]) == 16
+    # an earlier evaluation is not overwritten without a word (it once was)
+    again = ["--policy", "scripted", "--cases", small_suite, "--out", out, "--no-plots"]
+    before = os.path.getmtime(os.path.join(out, "cases.csv"))
+    assert cli.main(again) == 2
+    assert os.path.getmtime(os.path.join(out, "cases.csv")) == before
     # the open-loop close-and-lift holds some boxes and cylinders (physics, not a constant)
     assert 0 < table["sustained_holding"].sum() < 16
     out = str(tmp_path / "random")

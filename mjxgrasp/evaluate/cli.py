@@ -18,6 +18,7 @@ from mjxgrasp.env import cases as case_lib  # noqa: E402
 from mjxgrasp.evaluate import export, plots, report, runner  # noqa: E402
 from mjxgrasp.evaluate.video import render_episodes  # noqa: E402
 from mjxgrasp.physics import BACKEND_HELP, BACKENDS  # noqa: E402
+from mjxgrasp.text import counted  # noqa: E402
 from mjxgrasp.train.checkpoint import CheckpointError  # noqa: E402
 from mjxgrasp.train.frameworks import parse_frameworks  # noqa: E402
 from mjxgrasp.train.study import StudyConfig  # noqa: E402
@@ -75,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"models vmapped side by side; None means {runner.MAX_ENVS_PER_PASS} episodes' worth",
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument(
+        "--force", action="store_true", help="overwrite an earlier evaluation in --out"
+    )
     return parser
 
 
@@ -146,10 +150,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.run and args.policy == "trained"
         else os.path.join("runs", f"eval-{args.policy}")
     )
+    if os.path.isfile(os.path.join(out, "cases.csv")) and not args.force:
+        print(
+            f"error: {out} already holds an evaluation (cases.csv); pass --force to overwrite "
+            "it or choose another --out",
+            file=sys.stderr,
+        )
+        return 2
     os.makedirs(out, exist_ok=True)
     models = sum(len(g.seeds) for g in groups)
     print(
-        f"testing {models} models ({', '.join(g.framework for g in groups)}) on "
+        f"testing {counted(models, 'model')} ({', '.join(g.framework for g in groups)}) on "
         f"{cases.num_cases} cases from {args.cases} -> {out}",
         flush=True,
     )
@@ -193,5 +204,6 @@ def main(argv: list[str] | None = None) -> int:
     for name, f in summary["frameworks"].items():
         rates = "  ".join(f"{g} {100 * f['success'][g]['mean']:.1f}%" for g in report.GROUPS)
         print(f"  {name:16s} {rates}")
-    print(f"{len(table['framework'])} episodes in {seconds:.0f} s; wrote {', '.join(written)}")
+    episodes = counted(len(table["framework"]), "episode")
+    print(f"{episodes} in {seconds:.0f} s; wrote {', '.join(written)}")
     return 0

@@ -159,6 +159,13 @@ def _offsets(n: int, spread: float) -> np.ndarray:
     return (np.arange(n) - (n - 1) / 2.0) * (spread / max(n, 1))
 
 
+def rate_error_bars(mean: np.ndarray, se2: np.ndarray) -> np.ndarray:
+    """(2, n) lower / upper error-bar lengths of success rates in [0, 1]: mean -+ 2 SE, clipped
+    to the possible range (a band below 0 % or above 100 % shows no possible rate)."""
+    mean, se2 = np.asarray(mean, float), np.asarray(se2, float)
+    return np.stack([np.minimum(se2, mean), np.minimum(se2, 1.0 - mean)])
+
+
 def _no_data(ax: plt.Axes) -> None:
     ax.text(0.5, 0.5, "no cases", ha="center", va="center", transform=ax.transAxes)
 
@@ -170,7 +177,13 @@ def _framework_lines(ax, stats, frameworks, keys, x, offsets, colors) -> None:
         mean = np.array([got.get(k, (np.nan, np.nan))[0] for k in keys])
         se2 = np.array([got.get(k, (np.nan, np.nan))[1] for k in keys])
         ax.errorbar(
-            x + dx, 100 * mean, yerr=100 * se2, marker="o", capsize=3, label=fw, color=colors[fw]
+            x + dx,
+            100 * mean,
+            yerr=100 * rate_error_bars(mean, se2),
+            marker="o",
+            capsize=3,
+            label=fw,
+            color=colors[fw],
         )
     ax.legend(fontsize=8, loc="lower left")
 
@@ -241,7 +254,7 @@ def plot_success_by_object(table: Table, path: str | os.PathLike) -> str:
             x + (i - (len(frameworks) - 1) / 2) * width,
             100 * mean,
             width,
-            yerr=100 * se2,
+            yerr=100 * rate_error_bars(mean, se2),
             capsize=3,
             label=fw,
             color=colors[fw],
@@ -377,8 +390,11 @@ def plot_training_curves(
         scale = 100.0 if name == "sustained_holding" else 1.0
         for fw, entry in curves.items():
             mean, se2 = scale * entry[f"{name}_mean"], scale * entry[f"{name}_se2"]
+            low, high = mean - se2, mean + se2
+            if name == "sustained_holding":  # a rate: the band stays within 0-100 %
+                low, high = np.clip(low, 0.0, 100.0), np.clip(high, 0.0, 100.0)
             ax.plot(entry["episode"], mean, color=colors[fw], label=fw)
-            ax.fill_between(entry["episode"], mean - se2, mean + se2, color=colors[fw], alpha=0.25)
+            ax.fill_between(entry["episode"], low, high, color=colors[fw], alpha=0.25)
         ax.set_title(title)
         ax.set_xlabel("training episode")
         ax.set_ylabel(ylabel)

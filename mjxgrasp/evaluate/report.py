@@ -1,4 +1,4 @@
-"""From the cases table to cases.csv, summary.json and summary.md (SPEC section 7's tables).
+"""From the cases table to cases.csv, summary.json and summary.md (the thesis's result tables).
 
 Success is sustained holding. A framework's rate is the mean over its seeds of each seed's rate,
 with 2 standard errors over seeds. The t-tests are one-sided and paired two ways: over trials
@@ -233,7 +233,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         "",
         "Success = sustained holding (lifted at the end of the lift stage and still held at the "
         "end of the hold stage), in %, mean over seeds ± 2 standard errors over seeds. "
-        "Thesis figures from SPEC section 7 (240 cases x 40 seeds).",
+        "Thesis figures: its test results over 240 cases x 40 seeds (thesis tables 4.6 and 5.2, "
+        "figures 4.12 and 5.x; quoted in mjxgrasp/evaluate/thesis.py).",
         "",
         "## Success per framework and object type",
         "",

@@ -9,6 +9,7 @@ import os
 import sys
 
 from mjxgrasp.physics import BACKEND_HELP, BACKENDS
+from mjxgrasp.text import counted
 from mjxgrasp.train.frameworks import FRAMEWORKS, GROUPS
 from mjxgrasp.train.study import (
     PRESETS,
@@ -32,6 +33,14 @@ def build_parser() -> argparse.ArgumentParser:
             f"Frameworks: {', '.join(FRAMEWORKS)}; groups: {', '.join(GROUPS)}."
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog=(
+            "Precedence: --preset, then --config, then the flags given here. Settings only a "
+            "TOML file (--config) sets: first_seed, chunk_iters, checkpoint_every, "
+            "learning_starts, train_freq, reset_pool, buffer_size and the sections [env], "
+            "[env.scene], [env.rewards], [env.bounds], [env.ranges], [sac]; configs/study.toml "
+            "lists every one with its default and meaning. --resume continues the run in --out "
+            "from its config.json."
+        ),
     )
     parser.add_argument(
         "--frameworks", default="all", help="framework names or groups, comma-separated"
@@ -128,9 +137,17 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError) as error:
         parser.error(str(error))
     models = len(config.frameworks) * config.seeds
+    train = config.train_config()
+    steps = train.num_iters * config.train_freq
+    rounded = (
+        ""
+        if steps == config.steps
+        else f" (asked {config.steps}: whole iterations of {config.train_freq})"
+    )
     print(
-        f"training {models} models ({', '.join(config.frameworks)} x {config.seeds} seeds), "
-        f"{config.steps} steps each, {config.envs_per_model} env(s) per model -> {args.out}",
+        f"training {counted(models, 'model')} ({', '.join(config.frameworks)} x "
+        f"{counted(config.seeds, 'seed')}), {steps} env steps each{rounded}, "
+        f"{counted(config.envs_per_model, 'env')} per model -> {args.out}",
         flush=True,
     )
     try:
@@ -141,7 +158,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(
-        f"done: {summary['episodes']} episodes, success {summary['success_rate']:.3f}, "
+        f"done: {counted(summary['episodes'], 'episode')} this session, success over them "
+        f"{summary['success_rate']:.3f}, "
         f"{summary['seconds']:.0f} s, logs in {summary['out']}"
     )
     return 0

@@ -625,6 +625,8 @@ def run_study(config: StudyConfig, out: str, resume: bool = False, progress: boo
     if progress:
         from tqdm import tqdm
 
+        # the first chunk compiles the whole training step first (a minute or two on a CPU)
+        print("compiling the training step ...", flush=True)
         bar = tqdm(total=total, initial=done, unit="iter", desc="training", dynamic_ncols=True)
     from tensorboardX import SummaryWriter
 
@@ -655,7 +657,7 @@ def run_study(config: StudyConfig, out: str, resume: bool = False, progress: boo
                 if bar is not None:
                     bar.update(n)
                     rate = summary["successes"] / max(summary["episodes"], 1)
-                    bar.set_postfix(episodes=episodes, success=f"{rate:.2f}")
+                    bar.set_postfix(episodes=episodes, last_chunk_success=f"{rate:.2f}")
         except KeyboardInterrupt:
             study.save(states, done)
             if bar is not None:
