@@ -9,6 +9,8 @@ by tables built from the summaries (no figure is typed by hand). Usage:
         --baselines results/baselines-no-slip-off --block no-slip-off
     .venv/bin/python scripts/results_tables.py results/attempts docs/RESULTS.md --attempts \
         --reference results/cpu-study/eval-suite --block attempts
+    .venv/bin/python scripts/results_tables.py results/physics-fix docs/RESULTS.md \
+        --physics-fix --block physics-fix
 
 Baselines (scripted, random) come from `--baselines` (default: `baselines` beside RESULTS); with
 `--block NAME` the markers are `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->`.
@@ -308,6 +310,54 @@ def attempts(results: str, reference: str, base: str) -> str:
     return "\n".join(lines)
 
 
+def physics_fix(results: str) -> str:
+    """The committed models and the zero action re-run under the corrected physics (RESULTS
+    = results/physics-fix, made by scripts/physics_fix_reeval.sh) beside their committed
+    evaluations (results/cpu-study*, results/baselines)."""
+    root = os.path.dirname(os.path.normpath(results))
+    studies = (
+        ("cpu-study", "thesis settings, 4 seeds"),
+        ("cpu-study-wrist", "half wrist, 8 seeds"),
+    )
+    out = []
+    for suite, label in SUITES:
+        out += [
+            f"On {label}, % sustained holding ± 2 SE over seeds (committed: the same models "
+            "under the old physics):",
+            "",
+            "| models | framework | box | cylinder | sphere | all | all, committed |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        rows = [
+            (
+                name,
+                note,
+                _load(os.path.join(results, f"{name}-{suite}", "summary.json")),
+                _load(os.path.join(root, name, f"eval-{suite}", "summary.json")),
+            )
+            for name, note in studies
+        ]
+        rows.append(
+            (
+                "zero action",
+                "scripted",
+                _load(os.path.join(results, f"scripted-{suite}", "summary.json")),
+                _load(os.path.join(root, "baselines", f"scripted-{suite}", "summary.json")),
+            )
+        )
+        for name, note, fixed, committed in rows:
+            if fixed is None:
+                out.append(f"| {name} ({note}) | not evaluated yet | | | | | |")
+                continue
+            for framework, f in fixed["frameworks"].items():
+                cells = " | ".join(_pct(f["success"][g]) for g in GROUPS)
+                old = (committed or {}).get("frameworks", {}).get(framework)
+                old_all = _pct(old["success"]["all"]) if old else "-"
+                out.append(f"| {name} ({note}) | {framework} | {cells} | {old_all} |")
+        out.append("")
+    return "\n".join(out).rstrip()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", help="folder with eval-suite/ and eval-paper/")
@@ -317,6 +367,9 @@ def main() -> None:
     parser.add_argument("--block", default="", help="name of the marker block")
     parser.add_argument("--attempts", action="store_true", help="the table of fix-* attempts")
     parser.add_argument("--reference", default=None, help="eval.py output the attempts beat")
+    parser.add_argument(
+        "--physics-fix", action="store_true", help="results/physics-fix beside the committed"
+    )
     args = parser.parse_args()
     if args.attempts and not args.reference:
         parser.error("--attempts needs --reference (an eval.py output folder)")
@@ -330,7 +383,9 @@ def main() -> None:
         raise SystemExit(f"{args.document} has no {begin} ... {end} block")
     head, rest = text.split(begin, 1)
     _, tail = rest.split(end, 1)
-    if args.attempts:
+    if args.physics_fix:
+        body = physics_fix(args.results)
+    elif args.attempts:
         body = attempts(args.results, args.reference, base)
     elif args.headline:
         body = headline(args.results, base)
