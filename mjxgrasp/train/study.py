@@ -655,7 +655,14 @@ def run_study(config: StudyConfig, out: str, resume: bool = False, progress: boo
                 if chunks % config.checkpoint_every == 0 or done == total:
                     study.save(states, done)
                 if bar is not None:
-                    bar.update(n)
+                    if chunks == 1:
+                        # the first chunk includes the compile: restart the clock after it, so
+                        # the rate and ETA are those of training alone
+                        bar.reset(total=total)
+                        bar.initial = bar.n = bar.last_print_n = done
+                        bar.refresh()
+                    else:
+                        bar.update(n)
                     rate = summary["successes"] / max(summary["episodes"], 1)
                     bar.set_postfix(episodes=episodes, last_chunk_success=f"{rate:.2f}")
         except KeyboardInterrupt:
