@@ -228,3 +228,28 @@ def test_squeezed_objects_move_as_mujoco_with_their_own_mass():
     got, want = squeezed_like_reference(make_physics(None, 6, BACKEND))
     # the stale mass matrix put these 0.01-0.1 apart; float64 round-off differs by < 1e-6
     np.testing.assert_allclose(got, want, atol=1e-5)
+
+
+def test_mujoco_warnings_go_to_the_runs_log_and_are_counted(tmp_path, capfd, monkeypatch):
+    """MuJoCo's "Nan, Inf or huge value" warnings once reached the terminal and a
+    MUJOCO_LOG.TXT in the working directory."""
+    import os
+
+    import mujoco
+
+    monkeypatch.chdir(tmp_path)
+    from mjxgrasp.physics.mujoco_log import mujoco_log_to
+
+    m = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body><freejoint/><geom size=".1"/></body></worldbody></mujoco>'
+    )
+    d = mujoco.MjData(m)
+    before = mujoco.MjLogConfig.get().logfile
+    with mujoco_log_to(tmp_path / "run" / "mujoco.log") as warnings:
+        d.qvel[:] = np.nan
+        mujoco.mj_step(m, d)
+    assert warnings.count == 1
+    assert "QVEL" in (tmp_path / "run" / "mujoco.log").read_text()
+    assert "QVEL" not in capfd.readouterr().err
+    assert mujoco.MjLogConfig.get().logfile == before
+    assert not os.path.exists("MUJOCO_LOG.TXT")

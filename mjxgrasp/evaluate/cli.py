@@ -18,6 +18,7 @@ from mjxgrasp.env import cases as case_lib  # noqa: E402
 from mjxgrasp.evaluate import export, plots, report, runner  # noqa: E402
 from mjxgrasp.evaluate.video import render_episodes  # noqa: E402
 from mjxgrasp.physics import BACKEND_HELP, BACKENDS  # noqa: E402
+from mjxgrasp.physics.mujoco_log import mujoco_log_to  # noqa: E402
 from mjxgrasp.text import counted  # noqa: E402
 from mjxgrasp.train.checkpoint import CheckpointError  # noqa: E402
 from mjxgrasp.train.frameworks import parse_frameworks  # noqa: E402
@@ -166,9 +167,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     started = time.time()
     key = jax.random.key(0)
-    table = runner.evaluate_groups(
-        groups, cases, args.policy, args.physics, key, args.models_per_pass
-    )
+    with mujoco_log_to(os.path.join(out, "mujoco.log")) as mj_log:
+        table = runner.evaluate_groups(
+            groups, cases, args.policy, args.physics, key, args.models_per_pass
+        )
     seconds = time.time() - started
     info.update(
         cases=os.path.relpath(args.cases),
@@ -206,4 +208,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name:16s} {rates}")
     episodes = counted(len(table["framework"]), "episode")
     print(f"{episodes} in {seconds:.0f} s; wrote {', '.join(written)}")
+    if mj_log.count:
+        print(
+            f"MuJoCo: {counted(mj_log.count, 'warning')} (unstable simulations, contained: "
+            f"those episodes count as failed), in {out}/mujoco.log"
+        )
     return 0

@@ -162,4 +162,9 @@ def main(argv: list[str] | None = None) -> int:
         f"{summary['success_rate']:.3f}, "
         f"{summary['seconds']:.0f} s, logs in {summary['out']}"
     )
+    if summary["mujoco_warnings"]:
+        print(
+            f"MuJoCo: {counted(summary['mujoco_warnings'], 'warning')} (unstable simulations, "
+            f"contained: those episodes count as failed), in {summary['out']}/mujoco.log"
+        )
     return 0

@@ -34,6 +34,7 @@ from mjxgrasp.agent.sac import SACConfig
 from mjxgrasp.env.cases import SamplingRanges
 from mjxgrasp.env.frameworks import ObservationBounds, RewardConfig
 from mjxgrasp.env.grasp_env import METRIC_NAMES, METRICS_ADDED_LATER, EnvConfig, GraspRefineEnv
+from mjxgrasp.physics.mujoco_log import mujoco_log_to
 from mjxgrasp.scene.mjcf import SceneConfig
 from mjxgrasp.train.checkpoint import CheckpointError, load_checkpoint, load_meta, save_checkpoint
 from mjxgrasp.train.frameworks import FRAMEWORKS, parse_frameworks
@@ -634,7 +635,7 @@ def run_study(config: StudyConfig, out: str, resume: bool = False, progress: boo
     episodes = successes = 0
     chunks = 0
     started = time.time()
-    with sigterm_as_interrupt():
+    with sigterm_as_interrupt(), mujoco_log_to(os.path.join(out, "mujoco.log")) as mj_log:
         try:
             while done < total:
                 n = min(config.chunk_iters, total - done)
@@ -684,4 +685,5 @@ def run_study(config: StudyConfig, out: str, resume: bool = False, progress: boo
         "success_rate": successes / max(episodes, 1),
         "seconds": time.time() - started,
         "out": out,
+        "mujoco_warnings": mj_log.count,
     }
