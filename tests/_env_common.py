@@ -39,3 +39,22 @@ def read_tensorboard_scalars(folder) -> dict[str, list[tuple[int, float]]]:
             for value in event.summary.value:
                 scalars.setdefault(value.tag, []).append((event.step, value.simple_value))
     return scalars
+
+
+def check_blown_up_env_is_contained(reset_to_case, step) -> None:
+    """A NaN in env 0's physics state (a traced back-end's core: qpos, qvel, ...): no NaN
+    reaches the observation or the reward, env 0 is marked failed and done, env 1 goes on."""
+    import dataclasses
+
+    import jax
+    import numpy as np
+
+    state = reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
+    core = dict(state.data.core)
+    core["qpos"] = core["qpos"].at[0, 0:3].set(jnp.nan)
+    state = state.replace(data=dataclasses.replace(state.data, core=core))
+    state = step(state, jnp.zeros((2, 9)))
+    assert np.all(np.isfinite(np.asarray(state.obs)))
+    assert np.all(np.isfinite(np.asarray(state.reward)))
+    assert np.asarray(state.info["failed"]).tolist() == [True, False]
+    assert np.asarray(state.done).tolist() == [True, False]

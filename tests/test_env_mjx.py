@@ -3,13 +3,11 @@
 One compile of reset and step (minutes on a CPU) is shared by the tests of this module.
 """
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from _env_common import ground_truth_cuboids
+from _env_common import check_blown_up_env_is_contained, ground_truth_cuboids
 
 from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
 
@@ -36,12 +34,4 @@ def test_mjx_zero_action_lifts_and_opening_drops_and_is_deterministic(env):
 
 def test_mjx_blown_up_simulation_is_contained(env):
     _, reset_to_case, step = env
-    state = reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
-    core = dict(state.data.core)
-    core["qpos"] = core["qpos"].at[0, 0:3].set(jnp.nan)
-    state = state.replace(data=dataclasses.replace(state.data, core=core))
-    state = step(state, jnp.zeros((2, 9)))
-    assert np.all(np.isfinite(np.asarray(state.obs)))
-    assert np.all(np.isfinite(np.asarray(state.reward)))
-    assert np.asarray(state.info["failed"]).tolist() == [True, False]
-    assert np.asarray(state.done).tolist() == [True, False]
+    check_blown_up_env_is_contained(reset_to_case, step)

@@ -4,13 +4,11 @@ Kept small: Warp compiles its kernels once per machine (cached in ~/.cache/warp)
 on a CPU, so one env of 2 cuboids is compiled once (reset and step) and shared by the module.
 """
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from _env_common import ground_truth_cuboids
+from _env_common import check_blown_up_env_is_contained, ground_truth_cuboids
 
 from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
 from mjxgrasp.physics import make_physics, resolve_backend, warp_backend
@@ -52,15 +50,7 @@ def test_warp_ground_truth_cuboid_is_held_and_opening_drops(env):
 
 def test_warp_blown_up_simulation_is_contained(env):
     _, reset_to_case, step = env
-    state = reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
-    core = dict(state.data.core)
-    core["qpos"] = core["qpos"].at[0, 0:3].set(jnp.nan)
-    state = state.replace(data=dataclasses.replace(state.data, core=core))
-    state = step(state, jnp.zeros((2, 9)))
-    assert np.all(np.isfinite(np.asarray(state.obs)))
-    assert np.all(np.isfinite(np.asarray(state.reward)))
-    assert np.asarray(state.info["failed"]).tolist() == [True, False]
-    assert np.asarray(state.done).tolist() == [True, False]
+    check_blown_up_env_is_contained(reset_to_case, step)
 
 
 def test_warp_outer_vmap_folds_into_worlds_and_matches_separate_calls():

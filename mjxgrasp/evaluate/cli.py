@@ -77,6 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"models vmapped side by side; None means {runner.MAX_ENVS_PER_PASS} episodes' worth",
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
         "--force", action="store_true", help="overwrite an earlier evaluation in --out"
     )
@@ -169,7 +170,13 @@ def main(argv: list[str] | None = None) -> int:
     key = jax.random.key(0)
     with mujoco_log_to(os.path.join(out, "mujoco.log")) as mj_log:
         table = runner.evaluate_groups(
-            groups, cases, args.policy, args.physics, key, args.models_per_pass
+            groups,
+            cases,
+            args.policy,
+            args.physics,
+            key,
+            args.models_per_pass,
+            progress=not args.no_progress,
         )
     seconds = time.time() - started
     info.update(

@@ -199,11 +199,12 @@ def make_evaluator(
     physics: str,
     models_per_pass: int | None = None,
 ):
-    """A jitted ``evaluate(key) -> tuple of per-group outcome dicts`` (leaves (models, cases)).
+    """One jitted ``evaluate(key) -> outcome dict`` (leaves (models, cases)) per group.
 
     A group's models run as one vmap of up to `models_per_pass` models (default: as many as
     make ~MAX_ENVS_PER_PASS episodes); more models run as a `lax.map` over such vmapped chunks
-    inside the same jit, which bounds the memory of the metric computations.
+    inside the same jit, which bounds the memory of the metric computations. One jit per group
+    (a framework) lets the caller show progress between them.
     """
     chunk = models_per_pass or max(1, MAX_ENVS_PER_PASS // max(1, cases.num_cases))
     if chunk < 1:
@@ -214,34 +215,31 @@ def make_evaluator(
         raise ValueError("nothing to evaluate: no model groups")
     types = np.asarray(cases.object_type, np.int32)
     batch = case_lib.to_jax(cases)
-    envs = [
-        GraspRefineEnv(
+    evaluators = []
+    for g in groups:
+        env = GraspRefineEnv(
             dataclasses.replace(g.env_config, num_envs=len(types), physics=physics), types=types
         )
-        for g in groups
-    ]
-    actors = tuple(g.actors if g.actors is not None else jnp.zeros((len(g.seeds),)) for g in groups)
-    seeds = tuple(jnp.asarray(g.seeds, jnp.uint32) for g in groups)
+        actors = g.actors if g.actors is not None else jnp.zeros((len(g.seeds),))
+        seeds = jnp.asarray(g.seeds, jnp.uint32)
 
-    @jax.jit
-    def evaluate(key: jax.Array, actors: tuple, seeds: tuple) -> tuple:
-        key_reset, key_policy = split_eval_key(key)
-        outs = []
-        for env, group_actors, group_seeds in zip(envs, actors, seeds, strict=True):
+        @jax.jit
+        def evaluate(key: jax.Array, group_actors: Any, group_seeds: jax.Array, env=env) -> dict:
+            key_reset, key_policy = split_eval_key(key)
             start = env.reset_to_case(key_reset, batch)
             keys = jax.vmap(lambda s: model_key(key_policy, s))(group_seeds)
             run = _rollout(env, policy)
 
-            def one_model(args, run=run, start=start):
+            def one_model(args):
                 return run(args[0], args[1], start)
 
             if group_seeds.shape[0] <= chunk:
-                outs.append(jax.vmap(one_model)((group_actors, keys)))
-            else:  # vmapped chunks of `chunk` models, one after another (bounded memory)
-                outs.append(jax.lax.map(one_model, (group_actors, keys), batch_size=chunk))
-        return tuple(outs)
+                return jax.vmap(one_model)((group_actors, keys))
+            # vmapped chunks of `chunk` models, one after another (bounded memory)
+            return jax.lax.map(one_model, (group_actors, keys), batch_size=chunk)
 
-    return lambda key: evaluate(key, actors, seeds)
+        evaluators.append(lambda key, f=evaluate, a=actors, s=seeds: f(key, a, s))
+    return evaluators
 
 
 def cases_table(
@@ -274,11 +272,29 @@ def evaluate_groups(
     physics: str = "auto",
     key: jax.Array | None = None,
     models_per_pass: int | None = None,
+    progress: bool = False,
 ) -> dict[str, np.ndarray]:
-    """Run every model of `groups` on `cases`; returns the cases table (see `cases_table`)."""
-    evaluator = make_evaluator(groups, cases, policy, physics, models_per_pass)
-    outcomes = evaluator(jax.random.key(0) if key is None else key)
-    outcomes = jax.tree_util.tree_map(np.asarray, outcomes)
+    """Run every model of `groups` on `cases`; returns the cases table (see `cases_table`).
+    With `progress`, a bar over the models (it moves once per group: compile and run)."""
+    evaluators = make_evaluator(groups, cases, policy, physics, models_per_pass)
+    key = jax.random.key(0) if key is None else key
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        total = sum(len(g.seeds) for g in groups)
+        bar = tqdm(total=total, unit="model", desc=f"{cases.num_cases} cases", dynamic_ncols=True)
+    outcomes = []
+    for group, evaluate in zip(groups, evaluators, strict=True):
+        if bar is not None:
+            bar.set_postfix_str(f"{group.framework}: compiling and running")
+        outcomes.append(jax.tree_util.tree_map(np.asarray, evaluate(key)))
+        if bar is not None:
+            bar.update(len(group.seeds))
+    if bar is not None:
+        bar.set_postfix_str("done")
+        bar.close()
+    outcomes = tuple(outcomes)
     for group, outcome in zip(groups, outcomes, strict=True):
         bad = [c for c, v in outcome.items() if not np.all(np.isfinite(v))]
         if bad:

@@ -207,4 +207,41 @@ class Physics:
         raise NotImplementedError
 
 
-__all__ = ["BOX", "CYLINDER", "Physics", "type_schedule"]
+class TracedPhysics(Physics):
+    """A back-end whose step is traced JAX (MJX-JAX, MJX-Warp): the state is qpos, qvel,
+    qacc_warmstart and time (float32, leading axis B), stepped per object type by
+    `_type_call(t, n_substeps)(fields, core, ctrl)` over that type's sub-batch."""
+
+    def _type_call(self, t: int, n_substeps: int):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _run(self, obj: ObjectParams, core: dict, ctrl: jax.Array, n_substeps: int):
+        fields = self.object_fields(obj)
+        outs = []
+        for t in self.present:
+            idx = self.slots[t]
+            sub = jax.tree.map(lambda x, idx=idx: x[idx], (fields, core, ctrl))
+            outs.append(self._type_call(t, n_substeps)(*sub))
+        return jax.tree.map(lambda *x: jnp.concatenate(x)[self._unperm], *outs)
+
+    def host_qpos(self, state: PhysState) -> np.ndarray:
+        """qpos (..., B, nq) float64 of a concrete state, on the host (for rendering)."""
+        return np.asarray(state.core["qpos"], np.float64)
+
+    def _init(self, obj, qpos, ctrl) -> PhysState:
+        b = self.batch_size
+        core = {
+            "qpos": qpos,
+            "qvel": jnp.zeros((b, self.nv)),
+            "qacc_warmstart": jnp.zeros((b, self.nv)),
+            "time": jnp.zeros((b,)),
+        }
+        _, ro = self._run(obj, core, ctrl, 0)
+        return PhysState(core=core, ctrl=ctrl, obj=obj, readout=ro)
+
+    def _step(self, state, ctrl, n_substeps) -> PhysState:
+        core, ro = self._run(state.obj, state.core, ctrl, n_substeps)
+        return PhysState(core=core, ctrl=ctrl, obj=state.obj, readout=ro)
+
+
+__all__ = ["BOX", "CYLINDER", "Physics", "TracedPhysics", "type_schedule"]

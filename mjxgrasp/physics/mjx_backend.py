@@ -17,11 +17,10 @@ import numpy as np
 from mujoco import mjx
 from mujoco.mjx._src import collision_driver
 
-from mjxgrasp.physics.base import Physics
+from mjxgrasp.physics.base import TracedPhysics
 from mjxgrasp.physics.cholesky import unrolled_cholesky
-from mjxgrasp.physics.types import PhysState, aggregate_readout, full_ctrl
+from mjxgrasp.physics.types import aggregate_readout, full_ctrl
 from mjxgrasp.scene.mjcf import LINK_BODIES
-from mjxgrasp.scene.objects import ObjectParams
 
 
 def contact_slot_geoms(m) -> np.ndarray:
@@ -38,7 +37,7 @@ def contact_slot_geoms(m) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros((0, 2), int)
 
 
-class MjxPhysics(Physics):
+class MjxPhysics(TracedPhysics):
     """MJX-JAX back-end (jit + vmap; runs on CPU, GPU or TPU)."""
 
     backend = "mjx"
@@ -174,32 +173,5 @@ class MjxPhysics(Physics):
         return new_core, ro
 
     # ---- batched ------------------------------------------------------------------------------
-    def _run(self, obj: ObjectParams, core: dict, ctrl: jax.Array, n_substeps: int):
-        fields = self.object_fields(obj)
-        outs = []
-        for t in self.present:
-            idx = self.slots[t]
-            sub = jax.tree.map(lambda x, idx=idx: x[idx], (fields, core, ctrl))
-            fn = jax.vmap(lambda f, c, u, t=t: self._env(t, f, c, u, n_substeps))
-            outs.append(fn(*sub))
-        merged = jax.tree.map(lambda *x: jnp.concatenate(x)[self._unperm], *outs)
-        return merged
-
-    def host_qpos(self, state: PhysState) -> np.ndarray:
-        """qpos (..., B, nq) float64 of a concrete state, on the host (for rendering)."""
-        return np.asarray(state.core["qpos"], np.float64)
-
-    def _init(self, obj, qpos, ctrl) -> PhysState:
-        b = self.batch_size
-        core = {
-            "qpos": qpos,
-            "qvel": jnp.zeros((b, self.nv)),
-            "qacc_warmstart": jnp.zeros((b, self.nv)),
-            "time": jnp.zeros((b,)),
-        }
-        _, ro = self._run(obj, core, ctrl, 0)
-        return PhysState(core=core, ctrl=ctrl, obj=obj, readout=ro)
-
-    def _step(self, state, ctrl, n_substeps) -> PhysState:
-        core, ro = self._run(state.obj, state.core, ctrl, n_substeps)
-        return PhysState(core=core, ctrl=ctrl, obj=state.obj, readout=ro)
+    def _type_call(self, t: int, n_substeps: int):
+        return jax.vmap(lambda f, c, u: self._env(t, f, c, u, n_substeps))

@@ -24,13 +24,11 @@ import threading
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from mujoco import mjx
 
-from mjxgrasp.physics.base import Physics
+from mjxgrasp.physics.base import TracedPhysics
 from mjxgrasp.physics.sensors import sensor_layout, sensor_slots
-from mjxgrasp.physics.types import PhysState, aggregate_readout, full_ctrl
-from mjxgrasp.scene.objects import ObjectParams
+from mjxgrasp.physics.types import aggregate_readout, full_ctrl
 
 # per world: the hand-object pairs give at most ~20 points, object-ground 4-8, hand-ground and
 # mount a few more; constraint rows are condim (4) per elliptic contact plus joint limits
@@ -69,7 +67,7 @@ def quiet_warp() -> None:
     warp.config.log_level = max(warp.config.log_level, 30)  # warp's LOG_WARNING
 
 
-class WarpPhysics(Physics):
+class WarpPhysics(TracedPhysics):
     """MJX-Warp back-end (jit + vmap; CUDA GPUs, and the CPU for checks on small batches)."""
 
     backend = "warp"
@@ -178,7 +176,7 @@ class WarpPhysics(Physics):
         }
         return new_core, ro
 
-    def _worlds_call(self, t: int, n_substeps: int):
+    def _type_call(self, t: int, n_substeps: int):
         """jit-able f(fields, core, ctrl) over a leading world axis whose vmap rule folds outer
         vmapped axes into that world axis (see module docstring)."""
         key = (t, n_substeps)
@@ -201,32 +199,3 @@ class WarpPhysics(Physics):
 
         self._calls[key] = call
         return call
-
-    # ---- batched -------------------------------------------------------------------------------
-    def _run(self, obj: ObjectParams, core: dict, ctrl: jax.Array, n_substeps: int):
-        fields = self.object_fields(obj)
-        outs = []
-        for t in self.present:
-            idx = self.slots[t]
-            sub = jax.tree.map(lambda x, idx=idx: x[idx], (fields, core, ctrl))
-            outs.append(self._worlds_call(t, n_substeps)(*sub))
-        return jax.tree.map(lambda *x: jnp.concatenate(x)[self._unperm], *outs)
-
-    def host_qpos(self, state: PhysState) -> np.ndarray:
-        """qpos (..., B, nq) float64 of a concrete state, on the host (for rendering)."""
-        return np.asarray(state.core["qpos"], np.float64)
-
-    def _init(self, obj, qpos, ctrl) -> PhysState:
-        b = self.batch_size
-        core = {
-            "qpos": qpos,
-            "qvel": jnp.zeros((b, self.nv)),
-            "qacc_warmstart": jnp.zeros((b, self.nv)),
-            "time": jnp.zeros((b,)),
-        }
-        _, ro = self._run(obj, core, ctrl, 0)
-        return PhysState(core=core, ctrl=ctrl, obj=obj, readout=ro)
-
-    def _step(self, state, ctrl, n_substeps) -> PhysState:
-        core, ro = self._run(state.obj, state.core, ctrl, n_substeps)
-        return PhysState(core=core, ctrl=ctrl, obj=state.obj, readout=ro)
