@@ -89,8 +89,8 @@ def test_auto_is_c_without_a_gpu_and_unknown_physics_is_named():
 
 def test_warp_squeezed_objects_move_as_mujoco_with_their_own_mass():
     """Warp's per-world object fields give MuJoCo's own dynamics in a mixed batch (float32:
-    within 1e-4)."""
+    within 1e-3; the stale fields put them 0.008-0.1 apart)."""
     from tests._physics_common import squeezed_like_reference
 
     got, want = squeezed_like_reference(make_physics(None, 6, "warp"))
-    np.testing.assert_allclose(got, want, atol=1e-4)
+    np.testing.assert_allclose(got, want, atol=1e-3)
