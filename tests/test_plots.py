@@ -216,3 +216,13 @@ def test_plots_handle_a_missing_object_type_and_reject_bad_arguments(tmp_path):
     renamed = dict(table, object_type=np.where(table["object_type"] == "box", "cuboid", "cylinder"))
     with pytest.raises(ValueError, match="cuboid"):
         P.plot_success_by_object(renamed, tmp_path / "o.png")
+
+
+def test_success_error_bars_stay_within_0_and_100_percent():
+    """2-SE bands once went below 0 % and above 100 %."""
+    from mjxgrasp.evaluate.plots import rate_error_bars
+
+    bars = rate_error_bars(np.array([0.05, 0.5, 0.97]), np.array([0.2, 0.1, 0.2]))
+    np.testing.assert_allclose(bars, [[0.05, 0.1, 0.2], [0.2, 0.1, 0.03]])
+    mean = np.array([0.05, 0.5, 0.97])
+    assert (mean - bars[0] >= 0).all() and (mean + bars[1] <= 1).all()
