@@ -3,8 +3,9 @@
 The state travels in JAX as MuJoCo's mjSTATE_INTEGRATION rows (float64, incl. the solver
 warmstart and ctrl), bit-cast to uint32 pairs so nothing is lost without jax x64. Each call
 loads the rows, writes every env's object model fields (Batch.expand: per-simulation model
-copies of geom_size/rbound/aabb, body mass/inertia/invweight0, dof_invweight0) from the
-ObjectParams carried in the state, steps on all cores, and returns the rows plus the contact
+copies of geom_size/rbound/aabb, the object's bvh_aabb, body mass/inertia/subtree mass/
+invweight0, dof_invweight0 and dof_M0: every constant mj_setConst derives from the object) from
+the ObjectParams carried in the state, steps on all cores, and returns the rows plus the contact
 sensors (per link: up to 4/3 contacts, largest force first). step is therefore a pure function
 of (state, ctrl): re-running it from an old state gives the same result.
 """
