@@ -26,13 +26,20 @@ from mjxgrasp.scene import SceneConfig, sample_object_params
 NSUB = 4  # physics steps per control step
 
 
+def grasp_state(ph) -> tuple:
+    """(state, ctrl): the hand at the ground-truth pose, fingers closed on the objects (contacts
+    as in a grasp), commanded to squeeze."""
+    b = ph.batch_size
+    obj = sample_object_params(jax.random.PRNGKey(0), ph.types)
+    goal = object_ground_truth(ph, obj)
+    state = ph.init(obj, goal, finger_pos=jnp.full((b, 3), 0.9))
+    return state, jnp.concatenate([goal, jnp.full((b, 3), 1.5)], -1)
+
+
 def bench(physics: str, batch: int, steps: int) -> str:
     # MJX-JAX ignores the no-slip setting with a warning; both run the study's scene otherwise
     ph = make_physics(SceneConfig(), batch, physics)
-    obj = sample_object_params(jax.random.PRNGKey(0), ph.types)
-    goal = object_ground_truth(ph, obj)
-    state = ph.init(obj, goal, finger_pos=jnp.full((batch, 3), 0.9))
-    ctrl = jnp.concatenate([goal, jnp.full((batch, 3), 1.5)], -1)
+    state, ctrl = grasp_state(ph)
     run = jax.jit(lambda s: jax.lax.fori_loop(0, steps, lambda _, x: ph.step(x, ctrl, NSUB), s))
     start = time.perf_counter()
     out = jax.block_until_ready(run(state))

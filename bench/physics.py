@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from backends import grasp_state  # bench/backends.py, beside this script
 from mujoco import rollout
 
 from mjxgrasp.physics import make_physics
@@ -71,11 +72,7 @@ def bench_c_jit(ph, st, nctrl: int) -> float:
 
 def bench_mjx(cfg, t: int, b: int, nctrl: int) -> float:
     ph = make_physics(cfg, b, "mjx", types=np.full(b, t, np.int32))
-    obj = sample_object_params(jax.random.PRNGKey(0), ph.types)
-    goal = object_ground_truth(ph, obj)
-    # hand at the grasp pose, fingers closed on the object (contacts as in a grasp)
-    st = ph.init(obj, goal, finger_pos=jnp.full((b, 3), 0.9))
-    u = jnp.concatenate([goal, jnp.full((b, 3), 1.5)], -1)
+    st, u = grasp_state(ph)
     run = jax.jit(lambda s: jax.lax.fori_loop(0, nctrl, lambda _, x: ph.step(x, u, NSUB), s))
     jax.block_until_ready(run(st))
     return _rates(lambda: jax.block_until_ready(run(st)), b * NSUB * nctrl)

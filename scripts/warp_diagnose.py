@@ -27,6 +27,9 @@ from mjxgrasp.physics.warp_backend import quiet_warp
 from mjxgrasp.scene.mjcf import SceneConfig, build_mjcf
 from mjxgrasp.scene.objects import ObjectParams
 
+# the suite's cases whose resets stood on C and fell on Warp before the fix (93 ... 237), those
+# that fell on both (103 ... 236), and some that stood on both (90 ... 150); from the two
+# back-ends' cases tables of `scripts/warp_parity.py --out`
 DEFAULT_CASES = (93, 142, 157, 183, 237, 103, 119, 159, 166, 213, 223, 236, 90, 95, 140, 150)
 
 

@@ -80,8 +80,8 @@ def reference_model(ph, obj, i: int):
     m = mujoco.MjModel.from_xml_string(build_mjcf(t, ph.config, sensors=ph.contact_sensors))
     fields = {k: np.asarray(v, np.float64)[i] for k, v in ph.object_fields(obj).items()}
     g, b = m.geom("object").id, m.body("object").id
+    # the object's own inputs only: mj_setConst derives rbound, aabb, invweight0, dof_M0 ...
     m.geom_size[g] = fields["geom_size"]
-    m.geom_rbound[g] = fields["geom_rbound"]
     m.body_mass[b] = fields["body_mass"]
     m.body_inertia[b] = fields["body_inertia"]
     mujoco.mj_setConst(m, mujoco.MjData(m))

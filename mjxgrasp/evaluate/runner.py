@@ -14,7 +14,6 @@ The result is the *cases table*: one row per (model, case), as plain numpy colum
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 from typing import Any
 
@@ -27,7 +26,7 @@ from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.grasp_env import ACTION_SIZE, EnvConfig, GraspRefineEnv
 from mjxgrasp.train.checkpoint import CheckpointError, load_meta
 from mjxgrasp.train.frameworks import FRAMEWORKS
-from mjxgrasp.train.study import CHECKPOINT, StudyConfig, config_from_saved
+from mjxgrasp.train.study import CHECKPOINT, StudyConfig, load_run_config
 
 POLICIES = ("trained", "scripted", "random")
 # episodes side by side in one vmapped chunk: the metrics need ~52 KB of XLA temp memory per
@@ -74,15 +73,8 @@ def load_run(run_dir: str) -> tuple[StudyConfig, dict]:
         raise FileNotFoundError(
             f"run folder not found: {run_dir} (train one with `python train.py --out {run_dir}`)"
         )
+    config = load_run_config(run_dir)
     path = os.path.join(run_dir, "config.json")
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"{run_dir} is not a training run: it has no config.json")
-    with open(path) as handle:
-        saved = json.load(handle)
-    try:
-        config = config_from_saved(saved["config"])
-    except (KeyError, TypeError, ValueError) as error:
-        raise ValueError(f"{path}: not a config written by train.py ({error})") from error
     checkpoint = os.path.join(run_dir, CHECKPOINT)
     if not os.path.isfile(checkpoint):
         raise CheckpointError(
@@ -192,6 +184,27 @@ def _rollout(env: GraspRefineEnv, policy: str):
     return run
 
 
+def _group_evaluator(env: GraspRefineEnv, batch: case_lib.GraspCase, policy: str, chunk: int):
+    """jit(evaluate(key, actors, seeds) -> outcome dict, leaves (models, cases)) of one group."""
+
+    @jax.jit
+    def evaluate(key: jax.Array, actors: Any, seeds: jax.Array) -> dict:
+        key_reset, key_policy = split_eval_key(key)
+        start = env.reset_to_case(key_reset, batch)
+        keys = jax.vmap(lambda s: model_key(key_policy, s))(seeds)
+        run = _rollout(env, policy)
+
+        def one_model(args):
+            return run(args[0], args[1], start)
+
+        if seeds.shape[0] <= chunk:
+            return jax.vmap(one_model)((actors, keys))
+        # vmapped chunks of `chunk` models, one after another (bounded memory)
+        return jax.lax.map(one_model, (actors, keys), batch_size=chunk)
+
+    return evaluate
+
+
 def make_evaluator(
     groups: list[ModelGroup],
     cases: case_lib.GraspCase,
@@ -220,24 +233,9 @@ def make_evaluator(
         env = GraspRefineEnv(
             dataclasses.replace(g.env_config, num_envs=len(types), physics=physics), types=types
         )
+        evaluate = _group_evaluator(env, batch, policy, chunk)
         actors = g.actors if g.actors is not None else jnp.zeros((len(g.seeds),))
         seeds = jnp.asarray(g.seeds, jnp.uint32)
-
-        @jax.jit
-        def evaluate(key: jax.Array, group_actors: Any, group_seeds: jax.Array, env=env) -> dict:
-            key_reset, key_policy = split_eval_key(key)
-            start = env.reset_to_case(key_reset, batch)
-            keys = jax.vmap(lambda s: model_key(key_policy, s))(group_seeds)
-            run = _rollout(env, policy)
-
-            def one_model(args):
-                return run(args[0], args[1], start)
-
-            if group_seeds.shape[0] <= chunk:
-                return jax.vmap(one_model)((group_actors, keys))
-            # vmapped chunks of `chunk` models, one after another (bounded memory)
-            return jax.lax.map(one_model, (group_actors, keys), batch_size=chunk)
-
         evaluators.append(lambda key, f=evaluate, a=actors, s=seeds: f(key, a, s))
     return evaluators
 

@@ -16,6 +16,7 @@ from mjxgrasp.scene.objects import (
     SPAWN_CLEARANCE,
     SPHERE,
     ObjectParams,
+    geom_aabb,
     geom_rbound,
     geom_size,
     inertia,
@@ -174,7 +175,7 @@ class Physics:
     def object_fields(self, obj: ObjectParams) -> dict[str, jax.Array]:
         """Per-env values of the object's model fields: every field that mj_setConst derives
         from the object's size, mass and inertia (tests/test_physics_c.py checks them against
-        it). geom size/rbound; body mass, inertia, subtree mass; the constraint scaling
+        it). geom size/rbound/aabb; body mass, inertia, subtree mass; the constraint scaling
         body/dof_invweight0 of a free body; dof_M0, the diagonal of the mass matrix at qpos0,
         which MuJoCo C's mass matrix reads for the free body (without it the object moved with
         the MJCF's 0.25 kg / 0.001 kg m^2 whatever its case said)."""
@@ -184,6 +185,7 @@ class Physics:
         return {
             "geom_size": geom_size(obj),
             "geom_rbound": geom_rbound(obj),
+            "geom_aabb": geom_aabb(obj),
             "body_mass": m,
             "body_inertia": inert,
             "body_subtreemass": m,

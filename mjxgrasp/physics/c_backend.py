@@ -41,6 +41,7 @@ _EXPANDED = (
 _FIELD_NDIM = {
     "geom_size": 2,
     "geom_rbound": 1,
+    "geom_aabb": 2,
     "body_mass": 1,
     "body_inertia": 2,
     "body_subtreemass": 1,
@@ -90,16 +91,9 @@ class CPhysics(Physics):
     def _write_objects(self, t: int, fields: dict[str, np.ndarray], n: int = 1) -> None:
         _, ex, idx = self._sims_for(n)[t]
         g, b, dof = self.obj_geom[t], self.obj_body[t], self.obj_dof
-        gs = fields["geom_size"][idx]
-        ex["geom_size"][:, g] = gs
+        ex["geom_size"][:, g] = fields["geom_size"][idx]
         ex["geom_rbound"][:, g] = fields["geom_rbound"][idx]
-        # aabb (centre, half sizes) in the geom frame
-        half = gs.copy()
-        if t == 1:  # cylinder (radius, half-height)
-            half = np.stack([gs[:, 0], gs[:, 0], gs[:, 1]], -1)
-        elif t == 2:
-            half = np.repeat(gs[:, :1], 3, -1)
-        aabb = np.concatenate([np.zeros_like(half), half], -1)
+        aabb = fields["geom_aabb"][idx]
         ex["geom_aabb"][:, g] = aabb
         # the object body's bounding-volume tree is its one geom, at the body origin
         node = int(self.models[t].body_bvhadr[b])

@@ -34,10 +34,6 @@ from mjxgrasp.physics.types import aggregate_readout, full_ctrl
 # mount a few more; constraint rows are condim (4) per elliptic contact plus joint limits
 CONTACTS_PER_WORLD = 48
 CONSTRAINTS_PER_WORLD = 256
-# Warp's per-world flags (mujoco_warp OverflowType): buffers that ran out (contacts, constraint
-# rows, collision scratch) make the physics wrong; the solver's and line search's iteration caps
-# are reached routinely by MuJoCo C too (iterations = 6 by design) and are not failures
-_SOLVER_CAPS = 512 | 1024  # ITERATIONS | LS_ITERATIONS
 
 
 def warp_available() -> bool:
@@ -64,7 +60,17 @@ def quiet_warp() -> None:
     then load from ~/.cache/warp); its warnings and errors still print."""
     import warp
 
-    warp.config.log_level = max(warp.config.log_level, 30)  # warp's LOG_WARNING
+    warp.config.log_level = max(warp.config.log_level, warp.LOG_WARNING)
+
+
+def _solver_caps() -> int:
+    """Warp's per-world overflow bits (mujoco_warp OverflowType) that are not failures: buffers
+    that ran out (contacts, constraint rows, collision scratch) make the physics wrong, but the
+    solver's and line search's iteration caps are reached routinely by MuJoCo C too
+    (iterations = 6 by design)."""
+    from mujoco.mjx.third_party.mujoco_warp import OverflowType
+
+    return int(OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS)
 
 
 class WarpPhysics(TracedPhysics):
@@ -80,6 +86,7 @@ class WarpPhysics(TracedPhysics):
                 "scripts/setup.sh installs); choose physics='c' or 'mjx' otherwise"
             )
         quiet_warp()
+        self.solver_caps = _solver_caps()
         super().__init__(config, batch_size, types)
         self.device = device or jax.devices()[0]
         self.sensors = {t: sensor_layout(self.models[t]) for t in self.present}
@@ -92,7 +99,7 @@ class WarpPhysics(TracedPhysics):
         mx = mjx.put_model(self.models[t], impl="warp", device=self.device)
         warp_opt = mx.opt._impl
         # print warnings for real overflows only
-        quiet = warp_opt.replace(warn_overflow=int(warp_opt.warn_overflow) & ~_SOLVER_CAPS)
+        quiet = warp_opt.replace(warn_overflow=int(warp_opt.warn_overflow) & ~self.solver_caps)
         return mx.replace(opt=mx.opt.replace(_impl=quiet))
 
     # ---- Data templates sized for the worlds of one call ---------------------------------------
@@ -117,17 +124,10 @@ class WarpPhysics(TracedPhysics):
         # MuJoCo Warp has no dof_M0 (its mass matrix comes from body_mass and body_inertia)
         mx = self.mx[t]
         g, b, dof = self.obj_geom[t], self.obj_body[t], self.obj_dof
-        size = fields["geom_size"]
-        if t == 1:  # cylinder (radius, half-height)
-            half = jnp.stack([size[0], size[0], size[1]])
-        elif t == 2:
-            half = jnp.repeat(size[:1], 3)
-        else:
-            half = size
         aabb = jnp.asarray(mx.geom_aabb)
-        aabb = aabb.at[g].set(jnp.stack([jnp.zeros(3), half]).reshape(aabb.shape[1:]))
+        aabb = aabb.at[g].set(fields["geom_aabb"].reshape(aabb.shape[1:]))
         return mx.replace(
-            geom_size=jnp.asarray(mx.geom_size).at[g].set(size),
+            geom_size=jnp.asarray(mx.geom_size).at[g].set(fields["geom_size"]),
             geom_rbound=jnp.asarray(mx.geom_rbound).at[g].set(fields["geom_rbound"]),
             geom_aabb=aabb,
             body_mass=jnp.asarray(mx.body_mass).at[b].set(fields["body_mass"]),
@@ -163,7 +163,7 @@ class WarpPhysics(TracedPhysics):
         mount = sens[lay.mount_adr] > 0 if lay.mount_adr is not None else jnp.array(False)
         # an overflowing world lost contacts or constraint rows: its physics is wrong, so it
         # reads as blown up (the env marks it failed and keeps it out of training)
-        bad = (d._impl.overflow & ~_SOLVER_CAPS) != 0
+        bad = (d._impl.overflow & ~self.solver_caps) != 0
         qpos = jnp.where(bad, jnp.nan, d.qpos)
         ro = aggregate_readout(
             lay.slot_link, found, force, pos, normal, qpos, d.qvel, ground, mount, d.time

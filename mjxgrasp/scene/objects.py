@@ -110,6 +110,18 @@ def geom_size(obj: ObjectParams) -> jax.Array:
     )
 
 
+def geom_aabb(obj: ObjectParams) -> jax.Array:
+    """MuJoCo geom_aabb of the object geom in its own frame: (centre 0, half extents), (..., 6)."""
+    size = geom_size(obj)
+    r = size[..., 0]
+    cyl = jnp.stack([r, r, size[..., 1]], -1)
+    sph = jnp.stack([r, r, r], -1)
+    half = jnp.where(
+        (obj.type == BOX)[..., None], size, jnp.where((obj.type == CYLINDER)[..., None], cyl, sph)
+    )
+    return jnp.concatenate([jnp.zeros_like(half), half], -1)
+
+
 def geom_rbound(obj: ObjectParams) -> jax.Array:
     """Bounding-sphere radius of the object geom about its centre (MuJoCo geom_rbound)."""
     g = geom_size(obj)

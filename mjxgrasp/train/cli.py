@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 
@@ -14,8 +13,8 @@ from mjxgrasp.train.frameworks import FRAMEWORKS, GROUPS
 from mjxgrasp.train.study import (
     PRESETS,
     StudyConfig,
-    config_from_saved,
     load_config_file,
+    load_run_config,
     preset,
     run_study,
 )
@@ -90,23 +89,12 @@ def _first_difference(a: dict, b: dict, prefix: str = "") -> tuple[str, object, 
     return None
 
 
-def saved_run_config(out: str) -> StudyConfig | None:
-    """The StudyConfig of the run in `out` (its config.json), or None if it has none."""
-    path = os.path.join(out, "config.json")
-    if not os.path.isfile(path):
-        return None
-    try:
-        with open(path) as handle:
-            return config_from_saved(json.load(handle)["config"])
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
-        raise ValueError(f"{path} is not a config written by train.py: {error}") from error
-
-
 def config_from_args(args: argparse.Namespace, argv: list[str]) -> StudyConfig:
     """Preset, then config file, then every flag given explicitly on the command line. With
     --resume the run's own config.json is the base instead, and a flag, preset or config file
     that would change a setting of the run is refused, naming the setting."""
-    saved = saved_run_config(args.out) if args.resume else None
+    has_config = os.path.isfile(os.path.join(args.out, "config.json"))
+    saved = load_run_config(args.out) if args.resume and has_config else None
     if saved is None:
         config = preset(args.preset) if args.preset else StudyConfig()
         if args.config:
@@ -119,7 +107,7 @@ def config_from_args(args: argparse.Namespace, argv: list[str]) -> StudyConfig:
         config = load_config_file(args.config, config)
     config = dataclasses.replace(config, **_overrides(args, argv))
     if config.fingerprint() != saved.fingerprint():
-        where, run_value, given = _first_difference(saved.to_dict(), config.to_dict())
+        where, run_value, given = _first_difference(saved.fingerprinted(), config.fingerprinted())
         raise ValueError(
             f"--resume continues the run in {args.out} as its config.json says; the command "
             f"line sets {where} = {given!r} where the run has {run_value!r}: drop that flag "

@@ -71,27 +71,25 @@ class StudyConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "frameworks", parse_frameworks(self.frameworks))
-        for name in (
-            "seeds",
-            "steps",
-            "envs_per_model",
-            "chunk_iters",
-            "checkpoint_every",
-            "train_freq",
+        # (name, smallest value, may be left out)
+        for name, low, optional in (
+            ("seeds", 1, False),
+            ("steps", 1, False),
+            ("envs_per_model", 1, False),
+            ("chunk_iters", 1, False),
+            ("checkpoint_every", 1, False),
+            ("train_freq", 1, False),
+            ("learning_starts", 0, False),
+            ("first_seed", 0, False),
+            ("buffer_size", 1, True),
+            ("reset_pool", 1, True),
         ):
             value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        for name, low in (("learning_starts", 0), ("first_seed", 0)):
-            value = getattr(self, name)
+            if optional and value is None:
+                continue
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
-                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-        for name in ("buffer_size", "reset_pool"):
-            value = getattr(self, name)
-            if value is not None and (
-                not isinstance(value, int) or isinstance(value, bool) or value < 1
-            ):
-                raise ValueError(f"{name} must be an integer >= 1 or left out, got {value!r}")
+                left_out = " or left out" if optional else ""
+                raise ValueError(f"{name} must be an integer >= {low}{left_out}, got {value!r}")
         if self.envs_per_model % 3:
             raise ValueError(
                 f"envs_per_model must be a multiple of 3, got {self.envs_per_model}: a model's "
@@ -128,11 +126,11 @@ class StudyConfig:
     def to_dict(self) -> dict[str, Any]:
         return _to_plain(dataclasses.asdict(self))
 
-    def fingerprint(self) -> str:
-        """Hash of everything that changes results (not the chunking of the run).
-
-        A setting added after runs were made (FIELDS_ADDED_LATER) is hashed only when it differs
-        from the behaviour before it existed, so those runs keep their fingerprint."""
+    def fingerprinted(self) -> dict[str, Any]:
+        """The settings that change results (not the chunking of the run), as hashed by
+        `fingerprint`. A setting added after runs were made (FIELDS_ADDED_LATER) is left out
+        while it has the behaviour from before it existed, so those runs keep their
+        fingerprint."""
         plain = self.to_dict()
         for name in ("chunk_iters", "checkpoint_every"):
             plain.pop(name)
@@ -140,6 +138,11 @@ class StudyConfig:
             holder = _parent(plain, path)
             if holder[path[-1]] == _to_plain(before):
                 holder.pop(path[-1])
+        return plain
+
+    def fingerprint(self) -> str:
+        """Hash of `fingerprinted()`."""
+        plain = self.fingerprinted()
         return hashlib.sha256(json.dumps(plain, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -318,6 +321,19 @@ def config_from_saved(plain: dict[str, Any]) -> StudyConfig:
     for path, before in FIELDS_ADDED_LATER.items():
         _parent(plain, path).setdefault(path[-1], _to_plain(before))
     return _rebuild(StudyConfig, plain, "config")
+
+
+def load_run_config(run_dir: str) -> StudyConfig:
+    """The StudyConfig of a run folder from its config.json (FileNotFoundError without one; a
+    ValueError naming the file if it is not one that train.py wrote, e.g. truncated)."""
+    path = os.path.join(run_dir, "config.json")
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{run_dir} is not a training run: it has no config.json")
+    try:
+        with open(path) as handle:
+            return config_from_saved(json.load(handle)["config"])
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{path} is not a config written by train.py: {error}") from error
 
 
 def load_config_file(path: str, base: StudyConfig | None = None) -> StudyConfig:
