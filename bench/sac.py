@@ -21,10 +21,12 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from mjxgrasp.agent import SACConfig, Transition, buffer_add, buffer_bytes, buffer_init
 from mjxgrasp.agent.networks import NetworkConfig, count_params, init_actor, init_critic
 from mjxgrasp.agent.sac import learner_init, update
+from mjxgrasp.devices import use_cpu_devices
 
 OBS, ACT, ROOT = 70, 9, Path(__file__).resolve().parents[1]
 
@@ -87,19 +89,35 @@ def make_models(n: int, cfg: SACConfig, rows: int = 2048):
     return jax.jit(jax.vmap(one))(jax.random.split(jax.random.PRNGKey(0), n))
 
 
-def model_update_rate(n: int, cfg: SACConfig, iters: int) -> float:
+def model_update_rate(n: int, cfg: SACConfig, iters: int) -> dict[str, float]:
+    """Model-updates/s of one jitted, vmapped update on one device (the layout before
+    2026-12-16) and of the same update with the model axis sharded over every device
+    (``shard_map``, as the study runs it), timed alternately: best of ``iters`` calls each."""
     learner, buf = make_models(n, cfg)
-    step = jax.jit(jax.vmap(lambda s, b, k: update(s, b, k, cfg)[0]), donate_argnums=0)
     keys = jax.random.split(jax.random.PRNGKey(1), n)
-    learner = step(learner, buf, keys)
-    jax.block_until_ready(learner)
-    best = float("inf")
+    body = jax.vmap(lambda s, b, k: update(s, b, k, cfg)[0])
+    devices = jax.devices()
+    layouts = {"one device": (jax.jit(body, donate_argnums=0), devices[0])}
+    if len(devices) > 1 and n % len(devices) == 0:
+        mesh = jax.sharding.Mesh(np.array(devices), ("models",))
+        spec = jax.sharding.PartitionSpec("models")
+        sharded = jax.shard_map(body, mesh=mesh, in_specs=spec, out_specs=spec)
+        placement = jax.sharding.NamedSharding(mesh, spec)
+        layouts[f"{len(devices)} devices"] = (jax.jit(sharded, donate_argnums=0), placement)
+    runs = {}
+    for name, (step, where) in layouts.items():
+        args = [jax.device_put(jax.tree.map(jnp.copy, x), where) for x in (learner, buf, keys)]
+        args[0] = step(*args)  # compile
+        jax.block_until_ready(args[0])
+        runs[name] = (step, args)
+    best = dict.fromkeys(runs, float("inf"))
     for _ in range(iters):
-        t0 = time.perf_counter()
-        learner = step(learner, buf, keys)
-        jax.block_until_ready(learner)
-        best = min(best, time.perf_counter() - t0)
-    return n * cfg.gradient_steps / best
+        for name, (step, args) in runs.items():
+            t0 = time.perf_counter()
+            args[0] = step(*args)
+            jax.block_until_ready(args[0])
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return {name: n * cfg.gradient_steps / t for name, t in best.items()}
 
 
 def sb3_rate(n_steps: int) -> dict:
@@ -177,21 +195,31 @@ def main() -> None:
     p.add_argument("--iters", type=int, default=3, help="timed calls of 32 gradient steps (best)")
     p.add_argument("--no-sb3", action="store_true")
     p.add_argument("--memory", action="store_true")
+    p.add_argument("--cpu-devices", type=int, default=None, help="default: one per core")
     args = p.parse_args()
+    use_cpu_devices(args.cpu_devices)
     cfg = SACConfig()
     flops = matmul_flops_per_step(OBS, ACT, cfg.hidden, cfg.batch_size)
-    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; jax {jax.__version__}")
+    print(
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; jax {jax.__version__}, "
+        f"{jax.device_count()} {jax.devices()[0].platform} devices"
+    )
     peak = dense_matmul_rate(repeats=5)
     print(f"dense matmul 4096x256 @ 256x256 float32: {peak / 1e9:.1f} GFLOP/s")
     print(f"matmul FLOPs per model-update: {flops / 1e6:.1f} M")
     rates = {}
     for n in args.models:
-        rates[n] = model_update_rate(n, cfg, args.iters)
-        gf = rates[n] * flops
-        print(
-            f"models {n:4d}: {rates[n]:8.1f} model-updates/s, {gf / 1e9:6.1f} GFLOP/s "
-            f"= {100 * gf / peak:5.1f} % of the matmul rate"
-        )
+        by_layout = model_update_rate(n, cfg, args.iters)
+        rates[n] = max(by_layout.values())
+        parts = []
+        for name, r in by_layout.items():
+            gf = r * flops
+            parts.append(
+                f"{name} {r:8.1f} model-updates/s, {gf / 1e9:6.1f} GFLOP/s "
+                f"= {100 * gf / peak:5.1f} % of the matmul rate"
+            )
+        ratio = rates[n] / by_layout["one device"]
+        print(f"models {n:4d}: " + "; ".join(parts) + f"; best/one device {ratio:.2f}x")
     if not args.no_sb3:
         sb3 = sb3_rate(n_steps=320)
         if "error" in sb3:

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
 
 LOG_STD_MIN = -20.0
 LOG_STD_MAX = 2.0
-_HALF_LOG_2PI = 0.5 * float(jnp.log(2.0 * jnp.pi))
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 def clamp_log_std(

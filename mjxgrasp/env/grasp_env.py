@@ -30,7 +30,7 @@ import numpy as np
 from mjxgrasp import metrics
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env import frameworks as fw
-from mjxgrasp.physics import make_physics, pose_compose, resolve_backend
+from mjxgrasp.physics import check_backend, make_physics, pose_compose
 from mjxgrasp.physics.scripted import finger_touching, ground_truth_pose
 from mjxgrasp.physics.types import quat_to_mat
 from mjxgrasp.scene.mjcf import SceneConfig
@@ -100,7 +100,7 @@ class EnvConfig:
     def __post_init__(self) -> None:
         fw.check_contact_framework(self.contact_framework)
         fw.check_reward_framework(self.reward_framework)
-        resolve_backend(self.physics)
+        check_backend(self.physics)  # resolved when the env is built, not here: no device yet
         if self.num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
         if not 1 <= self.reward_chunks <= self.chunks_per_step:
@@ -208,7 +208,8 @@ class GraspRefineEnv:
 
     batched = True  # reset(key) returns num_envs episodes; the training loop does not vmap it
 
-    def __init__(self, config: EnvConfig = EnvConfig(), types: np.ndarray | None = None):
+    def __init__(self, config: EnvConfig | None = None, types: np.ndarray | None = None):
+        config = EnvConfig() if config is None else config
         self.config = config
         self.physics = make_physics(config.scene, config.num_envs, config.physics, types)
         self.types = self.physics.types

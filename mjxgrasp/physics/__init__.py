@@ -26,10 +26,16 @@ BACKEND_HELP = (
 )
 
 
-def resolve_backend(physics: str) -> str:
-    """'auto' -> 'warp' where JAX sees a CUDA GPU, else 'c' (docs/physics.md)."""
+def check_backend(physics: str) -> str:
+    """``physics`` if it names a back-end, else ValueError naming the valid ones."""
     if physics not in BACKENDS:
         raise ValueError(f"physics must be one of {BACKENDS}, got {physics!r}")
+    return physics
+
+
+def resolve_backend(physics: str) -> str:
+    """'auto' -> 'warp' where JAX sees a CUDA GPU, else 'c' (docs/physics.md)."""
+    check_backend(physics)
     if physics == "auto":
         return "warp" if jax.default_backend() in ("gpu", "cuda") else "c"
     return physics
@@ -61,6 +67,7 @@ __all__ = [
     "BACKENDS",
     "BACKEND_HELP",
     "CTRL_DIM",
+    "check_backend",
     "ContactReadout",
     "PhysState",
     "Physics",
