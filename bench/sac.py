@@ -89,34 +89,74 @@ def make_models(n: int, cfg: SACConfig, rows: int = 2048):
     return jax.jit(jax.vmap(one))(jax.random.split(jax.random.PRNGKey(0), n))
 
 
-def model_update_rate(n: int, cfg: SACConfig, iters: int) -> dict[str, float]:
-    """Model-updates/s of one jitted, vmapped update on one device (the layout before
-    2026-12-16) and of the same update with the model axis sharded over every device
-    (``shard_map``, as the study runs it), timed alternately: best of ``iters`` calls each."""
+def layout(name: str, cfg: SACConfig):
+    """Every model's update for a variant name: ``vmap`` (one vmapped update) or ``chunkC``
+    (``lax.map`` over chunks of C models, each vmapped: a chunk's learners stay in cache for
+    the 32 gradient steps)."""
+
+    def vmapped(s, b, k):
+        return jax.vmap(lambda s, b, k: update(s, b, k, cfg)[0])(s, b, k)
+
+    if name == "vmap":
+        return vmapped
+    if not name.startswith("chunk") or not name[len("chunk") :].isdigit():
+        raise ValueError(f"unknown variant {name!r}: vmap or chunkC (C models per chunk)")
+    size = int(name[len("chunk") :])
+
+    def chunked(s, b, k):
+        n = k.shape[0]
+        if n % size:
+            raise ValueError(f"{n} models do not split into chunks of {size}")
+        split = jax.tree.map(lambda x: x.reshape((n // size, size) + x.shape[1:]), (s, b, k))
+        out = jax.lax.map(lambda a: vmapped(*a), split)
+        return jax.tree.map(lambda x: x.reshape((n,) + x.shape[2:]), out)
+
+    return chunked
+
+
+def placed(body, shard: bool):
+    """(jitted, donating ``body``, where its arguments go): device 0, or with ``shard`` the
+    model axis under ``shard_map`` over every device."""
+    if not shard:
+        return jax.jit(body, donate_argnums=0), jax.devices()[0]
+    mesh = jax.sharding.Mesh(np.array(jax.devices()), ("models",))
+    spec = jax.sharding.PartitionSpec("models")
+    sharded = jax.shard_map(body, mesh=mesh, in_specs=spec, out_specs=spec)
+    return jax.jit(sharded, donate_argnums=0), jax.sharding.NamedSharding(mesh, spec)
+
+
+def time_alternately(variants: dict, n: int, cfg: SACConfig, rounds: int, between=None) -> dict:
+    """Best seconds per call of each ``name: (jitted, placement)``, timed in turn for
+    ``rounds`` rounds on copies of the same ``n`` models (compiled first); ``between()`` runs
+    at the start of every round (a reference timing beside them)."""
     learner, buf = make_models(n, cfg)
     keys = jax.random.split(jax.random.PRNGKey(1), n)
-    body = jax.vmap(lambda s, b, k: update(s, b, k, cfg)[0])
-    devices = jax.devices()
-    layouts = {"one device": (jax.jit(body, donate_argnums=0), devices[0])}
-    if len(devices) > 1 and n % len(devices) == 0:
-        mesh = jax.sharding.Mesh(np.array(devices), ("models",))
-        spec = jax.sharding.PartitionSpec("models")
-        sharded = jax.shard_map(body, mesh=mesh, in_specs=spec, out_specs=spec)
-        placement = jax.sharding.NamedSharding(mesh, spec)
-        layouts[f"{len(devices)} devices"] = (jax.jit(sharded, donate_argnums=0), placement)
     runs = {}
-    for name, (step, where) in layouts.items():
+    for name, (step, where) in variants.items():
         args = [jax.device_put(jax.tree.map(jnp.copy, x), where) for x in (learner, buf, keys)]
         args[0] = step(*args)  # compile
         jax.block_until_ready(args[0])
         runs[name] = (step, args)
     best = dict.fromkeys(runs, float("inf"))
-    for _ in range(iters):
+    for _ in range(rounds):
+        if between is not None:
+            between()
         for name, (step, args) in runs.items():
             t0 = time.perf_counter()
             args[0] = step(*args)
             jax.block_until_ready(args[0])
             best[name] = min(best[name], time.perf_counter() - t0)
+    return best
+
+
+def model_update_rate(n: int, cfg: SACConfig, iters: int) -> dict[str, float]:
+    """Model-updates/s of one jitted, vmapped update on one device (the layout before
+    2026-12-16) and of the same update with the model axis sharded over every device, timed
+    alternately: best of ``iters`` calls each."""
+    variants = {"one device": placed(layout("vmap", cfg), shard=False)}
+    if jax.device_count() > 1 and n % jax.device_count() == 0:
+        variants[f"{jax.device_count()} devices"] = placed(layout("vmap", cfg), shard=True)
+    best = time_alternately(variants, n, cfg, iters)
     return {name: n * cfg.gradient_steps / t for name, t in best.items()}
 
 

@@ -404,25 +404,20 @@ class Study:
         keys = jax.vmap(jax.random.key)(jnp.asarray(self.groups[0].seeds, jnp.uint32))
         return self.place(self._compiled["init"](keys))
 
-    def mesh(self) -> jax.sharding.Mesh | None:
-        """The devices the model axis is split over: every visible one, or None (one device,
-        or a seed count the device count does not divide)."""
+    def place(self, states: tuple) -> tuple:
+        """Shard the model axis (every leaf's leading axis) over all visible devices.
+
+        With one device, or a seed count the device count does not divide, the states stay as
+        they are. Multi-host: call `jax.distributed.initialize()` first; `jax.devices()` then
+        spans every host and the same mesh shards the models across them. The MuJoCo C callback
+        runs on one device (XLA places host callbacks there), so sharding pays off on MJX. (A
+        ``shard_map`` of the chunk over CPU host devices, one C call per device, deadlocked:
+        docs/benchmarks.md.)
+        """
         devices = jax.devices()
         if len(devices) < 2 or self.config.seeds % len(devices):
-            return None
-        return jax.sharding.Mesh(np.array(devices), ("models",))
-
-    def place(self, states: tuple) -> tuple:
-        """Shard the model axis (every leaf's leading axis) over :meth:`mesh`'s devices.
-
-        Multi-host: call `jax.distributed.initialize()` first; `jax.devices()` then spans every
-        host and the same mesh shards the models across them. The MuJoCo C callback runs on one
-        device (XLA places host callbacks there), so sharding pays off on MJX. (A ``shard_map``
-        of the chunk over CPU host devices, one C call per device, deadlocked: docs/benchmarks.md.)
-        """
-        mesh = self.mesh()
-        if mesh is None:
             return states
+        mesh = jax.sharding.Mesh(np.array(devices), ("models",))
         sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("models"))
         return jax.tree_util.tree_map(lambda x: jax.device_put(x, sharding), states)
 
