@@ -2,9 +2,12 @@
 
 Runs the real study driver's jitted chunk (env steps, buffer writes, SAC updates) for M vmapped
 models of one framework, and beside it the env steps alone and the SAC updates alone for the same
-M models, all in one run. Prints one line per M: environment steps/s of training, the env and
-learner shares, and the projection for the study (280 models x 25,014 steps: 758 iterations of
-3 envs x 11 steps). Usage:
+M models, all in one run. The chunk runs twice over, timed alternately: on the first device
+alone and with the models split over every device (on a CPU one device per core,
+`--cpu-devices`; Study.chunk_fn's shard_map). Prints one line per M: environment steps/s of
+training on one device and on all, the env and learner shares of the one-device step, and the
+projection for the study (280 models x 25,014 steps: 758 iterations of 3 envs x 11 steps) from
+the faster layout. Usage:
 
     .venv/bin/python bench/train.py --models 4 28 --iters 2 --physics c
 """
@@ -18,6 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from mjxgrasp.agent.sac import update
+from mjxgrasp.devices import use_cpu_devices
 from mjxgrasp.train.study import Study, StudyConfig, config_from_dict
 
 _STUDY = StudyConfig()
@@ -25,7 +29,7 @@ STUDY_MODELS = len(_STUDY.frameworks) * _STUDY.seeds
 STUDY_STEPS = _STUDY.train_config().num_iters * _STUDY.train_freq
 
 
-def measure(models: int, iters: int, physics: str, framework: str) -> str:
+def measure(models: int, iters: int, physics: str, framework: str, rounds: int) -> str:
     config = config_from_dict(
         {
             "frameworks": framework,
@@ -35,15 +39,25 @@ def measure(models: int, iters: int, physics: str, framework: str) -> str:
             "physics": physics,
         }
     )
-    study = Study(config, "/tmp/bench_train_unused")
-    states = study.init_states()
-    chunk = study.chunk_fn(iters)
-    states, _ = chunk(states)  # compile + learning starts
-    jax.block_until_ready(states)
-    start = time.perf_counter()
-    states, _ = chunk(states)
-    jax.block_until_ready(states)
-    t_train = time.perf_counter() - start
+    one = Study(config, "/tmp/bench_train_unused", devices=jax.devices()[:1])
+    split = Study(config, "/tmp/bench_train_unused")
+    layouts = {"one device": one}
+    if split.mesh() is not None:
+        layouts[f"{len(split.devices)} devices"] = split
+    ready = {}
+    for name, study in layouts.items():
+        chunk = study.chunk_fn(iters)
+        states, _ = chunk(study.init_states())  # compile + learning starts
+        ready[name] = (chunk, jax.block_until_ready(states))
+    seconds = {name: [] for name in layouts}
+    for _ in range(rounds):  # alternately, so drift on this noisy machine hits both alike
+        for name, (chunk, states) in ready.items():
+            start = time.perf_counter()
+            jax.block_until_ready(chunk(states))
+            seconds[name].append(time.perf_counter() - start)
+    t_layout = {name: min(times) for name, times in seconds.items()}
+    t_train = t_layout["one device"]
+    study, states = one, ready["one device"][1]
 
     group = study.groups[0]
     env = group.env
@@ -83,14 +97,18 @@ def measure(models: int, iters: int, physics: str, framework: str) -> str:
     t_learn = time.perf_counter() - start
 
     env_steps = steps * models
-    rate = env_steps / t_train
-    projected_h = STUDY_MODELS * STUDY_STEPS / rate / 3600.0
+    rates = " ".join(
+        f"train_env_steps/s[{name.replace(' ', '_')}]={env_steps / t:.0f}"
+        for name, t in t_layout.items()
+    )
+    best = min(t_layout, key=t_layout.get)
+    projected_h = STUDY_MODELS * STUDY_STEPS / (env_steps / t_layout[best]) / 3600.0
     return (
-        f"framework={framework} physics={physics} models={models} "
-        f"train_env_steps/s={rate:.0f} model_updates/s={iters * sac.gradient_steps * models / t_train:.0f} "
-        f"share_env={t_env / t_train:.2f} share_learner={t_learn / t_train:.2f} "
-        f"projected_full_study_h={projected_h:.1f} ({STUDY_MODELS} x {STUDY_STEPS:,} steps, "
-        "linear in models)"
+        f"framework={framework} physics={physics} models={models} {rates} "
+        f"speedup={t_train / t_layout[best]:.2f} "
+        f"share_env={t_env / t_train:.2f} share_learner={t_learn / t_train:.2f} (one device) "
+        f"projected_full_study_h={projected_h:.1f} on {best} ({STUDY_MODELS} x {STUDY_STEPS:,} "
+        "steps, linear in models)"
     )
 
 
@@ -100,10 +118,15 @@ def main() -> None:
     parser.add_argument("--iters", type=int, default=2, help="iterations (33 steps) timed")
     parser.add_argument("--physics", default="c", choices=("c", "warp", "mjx"))
     parser.add_argument("--framework", default="epsdelta-full")
+    parser.add_argument("--rounds", type=int, default=2, help="timings per layout, best kept")
+    parser.add_argument(
+        "--cpu-devices", type=int, default=None, help="XLA host devices (default one per core)"
+    )
     args = parser.parse_args()
+    use_cpu_devices(args.cpu_devices)
     print(f"# jax {jax.__version__} on {jax.devices()[0].platform} x {jax.device_count()}")
     for models in args.models:
-        print(measure(models, args.iters, args.physics, args.framework), flush=True)
+        print(measure(models, args.iters, args.physics, args.framework, args.rounds), flush=True)
 
 
 if __name__ == "__main__":

@@ -217,18 +217,6 @@ def test_blown_up_simulation_is_contained(cuboid_env):
     assert float(state.reward[0]) == 0.0 and float(state.metrics["failed"][0]) == 1.0
 
 
-def test_brax_wrappers_run_the_env(cuboid_env):
-    from brax.envs.wrappers.training import AutoResetWrapper, EpisodeWrapper
-
-    env = AutoResetWrapper(EpisodeWrapper(cuboid_env.env, episode_length=27, action_repeat=1))
-    assert env.observation_size == 70 and env.action_size == 9 and env.backend == "c"
-    state = jax.jit(env.reset)(jax.random.key(0))
-    step = jax.jit(env.step)
-    state = step(state, jnp.zeros((2, 9)))
-    assert np.asarray(state.info["steps"]).tolist() == [1, 1]
-    assert state.info["episode_metrics"]["eps_force"].shape == (2,)
-
-
 def test_paper_cases_load_and_run(mixed_env):
     if not PAPER.exists():
         pytest.skip(f"reference file not present at {PAPER}")

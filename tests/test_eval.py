@@ -4,6 +4,7 @@ every output exists and agrees with the others; the statistics against scipy; ba
 import json
 import os
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy import stats as scipy_stats
@@ -223,3 +224,23 @@ def test_bad_input_gives_clear_errors(small_suite, tmp_path, capsys):
     with pytest.raises(SystemExit):
         cli.main(["--policy", "scripted", "--export"])
     assert "--export writes a run's actors" in capsys.readouterr().err
+
+
+def test_a_policy_function_is_evaluated_like_the_named_policy(small_suite):
+    """evaluate_groups takes policy(actor, obs, key) -> actions (brax's policies go in so):
+    a function giving the zero action reproduces the scripted baseline's episodes."""
+    cases = case_lib.load_cases(small_suite)
+    groups = runner.baseline_groups("scripted", 1)
+    named = runner.evaluate_groups(groups, cases, "scripted", physics="c")
+    calls = []
+
+    def zero(actor, obs, key):
+        calls.append(obs.shape)
+        return jnp.zeros((obs.shape[0], 9))
+
+    given = runner.evaluate_groups(groups, cases, zero, physics="c")
+    assert calls and calls[0] == (16, 70)
+    for column in ("sustained_holding", "episode_return", "eps_force"):
+        np.testing.assert_array_equal(given[column], named[column])
+    with pytest.raises(ValueError, match="or a function policy"):
+        runner.evaluate_groups(groups, cases, "greedy", physics="c")

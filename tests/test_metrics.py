@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import re
 
 import jax
 import jax.numpy as jnp
@@ -11,7 +12,7 @@ import pytest
 from scipy.spatial import ConvexHull, QhullError
 
 import mjxgrasp.metrics as M
-from mjxgrasp.metrics import hull
+from mjxgrasp.metrics import hull, linalg
 from mjxgrasp.metrics.cones import torque_primitives
 
 # ---------------------------------------------------------------- numpy reference
@@ -313,6 +314,42 @@ def test_delta_task_matches_reference_per_task_wrench():
             np.testing.assert_allclose(f_add.sum(0), w[q, :3], atol=1e-4)
             np.testing.assert_allclose(np.cross(pos - com, f_add).sum(0), w[q, 3:], atol=1e-4)
         assert g.shape == (6, 12)
+
+
+def test_jacobi_pinv_matches_float64_pinv_on_full_and_deficient_rank():
+    rng = np.random.default_rng(11)
+    shapes = [(6, 21), (21, 6), (6, 12), (5, 7), (7, 5), (6, 6), (1, 4), (3, 1)]
+    batched = jax.jit(jax.vmap(linalg.pinv))
+    for shape in shapes:
+        mats = []
+        for trial in range(6):
+            a = rng.normal(size=shape) * rng.uniform(0.01, 10.0)
+            if trial % 3 == 1:  # rank deficient: rank min(shape) - 2, at least 1
+                k = max(1, min(shape) - 2)
+                a = rng.normal(size=(shape[0], k)) @ rng.normal(size=(k, shape[1]))
+            if trial % 3 == 2 and shape[0] == 6:  # torque rows 20x smaller, as in G
+                a = a * np.array([1, 1, 1, 0.05, 0.05, 0.05])[:, None]
+            mats.append(a)
+        got = np.asarray(batched(jnp.asarray(np.stack(mats), jnp.float32)))
+        for trial, a in enumerate(mats):
+            want = np.linalg.pinv(a)
+            scale = max(1.0, np.abs(want).max())
+            assert np.abs(got[trial] - want).max() <= 2e-5 * scale, (shape, trial)
+    assert np.all(np.asarray(linalg.pinv(jnp.zeros((6, 21)))) == 0.0)
+
+
+def test_delta_task_has_no_lapack_call():
+    # jaxlib's batched LAPACK kernels park XLA's CPU workers and deadlocked the model axis
+    # split over two host devices (docs/benchmarks.md); the metric must compile without them
+    rng = np.random.default_rng(12)
+    pos, nrm, com, mask, forces = random_grasp(rng, c=4, n_active=3)
+    w = np.array([[0, 0, 2.9, 0, 0, 0]])
+    args = f32(forces, pos, nrm, com, mask, w)
+    batched = [jnp.broadcast_to(x, (8,) + x.shape) for x in args]
+    text = jax.jit(jax.vmap(M.delta_task)).lower(*batched).compile().as_text()
+    assert re.findall(r'custom_call_target="([^"]+)"', text) == []
+    with pytest.raises(ValueError, match=r"one \(m, n\) matrix"):
+        linalg.pinv(jnp.ones((2, 6, 21)))
 
 
 # ---------------------------------------------------------------- jit, vmap, grad, x64

@@ -218,7 +218,8 @@ np.savez("out.npz", *[np.asarray(x) for x in jax.tree_util.tree_leaves(states[0]
 
 
 def test_models_sharded_over_two_devices_give_the_same_result(tmp_path):
-    """The model axis sharded over 2 (forced host) devices trains exactly as on one device."""
+    """The model axis split over 2 (forced host) devices (Study.chunk_fn's shard_map: one
+    MuJoCo C call per device) trains exactly as on one device."""
     import subprocess
     import sys
 

@@ -1,1 +1,24 @@
-"""The grasp-refinement environment: cases, samplers and (later) the stage machine."""
+"""The grasp-refinement environment: cases and their samplers, the episode, brax's adapter.
+
+`GraspRefineEnv` and `EnvConfig` (grasp_env.py); `wrap_for_brax_training` and
+`BraxTrainingEnv` (brax_training.py: the env for brax's own PPO and SAC, imported on first use,
+so importing mjxgrasp.env does not import brax).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv, State
+
+__all__ = ["BraxTrainingEnv", "EnvConfig", "GraspRefineEnv", "State", "wrap_for_brax_training"]
+
+_BRAX_NAMES = ("BraxTrainingEnv", "wrap_for_brax_training")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _BRAX_NAMES:
+        from mjxgrasp.env import brax_training
+
+        return getattr(brax_training, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -583,7 +583,8 @@ class GraspRefineEnv:
             "failed": failed.astype(jnp.float32),
         }
         last = {k: jnp.where(sane, v, 0.0) if k != "failed" else v for k, v in last.items()}
-        new_metrics = {k: keep(v, state.metrics[k]) for k, v in last.items()}
+        # keys a caller added (brax's EvalWrapper adds "reward") are kept, not dropped
+        new_metrics = {**state.metrics, **{k: keep(v, state.metrics[k]) for k, v in last.items()}}
         info = dict(state.info)
         info.update(
             step=jnp.where(active, step_index + 1, step_index),

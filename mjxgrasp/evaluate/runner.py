@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Callable
 from typing import Any
 
 import jax
@@ -29,6 +30,9 @@ from mjxgrasp.train.frameworks import FRAMEWORKS
 from mjxgrasp.train.study import CHECKPOINT, StudyConfig, load_run_config
 
 POLICIES = ("trained", "scripted", "random")
+# or a function policy(actor, obs (envs, obs_size), key) -> actions (envs, 9) in [-1, 1], with
+# the group's `actors` a pytree whose leaves have the model axis first (e.g. brax's params)
+Policy = str | Callable[[Any, jax.Array, jax.Array], jax.Array]
 # episodes side by side in one vmapped chunk: the metrics need ~52 KB of XLA temp memory per
 # episode (compiled memory_analysis of eps_f + eps_tau + delta at batch 8192: 422 MB)
 MAX_ENVS_PER_PASS = 8192
@@ -121,9 +125,11 @@ def trained_groups(
     return groups
 
 
-def policy_action(policy: str, actor: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
+def policy_action(policy: Policy, actor: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
     """The test-time action of each policy for observations (envs, obs_size)."""
     n = obs.shape[0]
+    if callable(policy):
+        return policy(actor, obs, key)
     if policy == "trained":
         mean, _ = actor_apply(actor, obs)
         return jnp.tanh(mean)
@@ -145,7 +151,7 @@ def model_key(key_policy: jax.Array, seed: jax.Array) -> jax.Array:
 
 
 def rollout(
-    env: GraspRefineEnv, policy: str, actor: Any, key: jax.Array, start: Any, trajectory=False
+    env: GraspRefineEnv, policy: Policy, actor: Any, key: jax.Array, start: Any, trajectory=False
 ):
     """One model's full-length episodes from `start`; returns (final state, return[, the
     physics state after every step])."""
@@ -161,7 +167,7 @@ def rollout(
     return (final, ret, states) if trajectory else (final, ret)
 
 
-def _rollout(env: GraspRefineEnv, policy: str):
+def _rollout(env: GraspRefineEnv, policy: Policy):
     """One model's outcome columns on every case, from a shared start state."""
 
     def run(actor: Any, key: jax.Array, start: Any) -> dict[str, jax.Array]:
@@ -184,7 +190,7 @@ def _rollout(env: GraspRefineEnv, policy: str):
     return run
 
 
-def _group_evaluator(env: GraspRefineEnv, batch: case_lib.GraspCase, policy: str, chunk: int):
+def _group_evaluator(env: GraspRefineEnv, batch: case_lib.GraspCase, policy: Policy, chunk: int):
     """jit(evaluate(key, actors, seeds) -> outcome dict, leaves (models, cases)) of one group."""
 
     @jax.jit
@@ -208,7 +214,7 @@ def _group_evaluator(env: GraspRefineEnv, batch: case_lib.GraspCase, policy: str
 def make_evaluator(
     groups: list[ModelGroup],
     cases: case_lib.GraspCase,
-    policy: str,
+    policy: Policy,
     physics: str,
     models_per_pass: int | None = None,
 ):
@@ -222,8 +228,11 @@ def make_evaluator(
     chunk = models_per_pass or max(1, MAX_ENVS_PER_PASS // max(1, cases.num_cases))
     if chunk < 1:
         raise ValueError(f"models_per_pass must be >= 1, got {models_per_pass}")
-    if policy not in POLICIES:
-        raise ValueError(f"unknown policy {policy!r}; valid: {', '.join(POLICIES)}")
+    if not callable(policy) and policy not in POLICIES:
+        raise ValueError(
+            f"unknown policy {policy!r}; valid: {', '.join(POLICIES)} or a function "
+            "policy(actor, obs, key) -> actions"
+        )
     if not groups:
         raise ValueError("nothing to evaluate: no model groups")
     types = np.asarray(cases.object_type, np.int32)
@@ -266,7 +275,7 @@ def cases_table(
 def evaluate_groups(
     groups: list[ModelGroup],
     cases: case_lib.GraspCase,
-    policy: str,
+    policy: Policy,
     physics: str = "auto",
     key: jax.Array | None = None,
     models_per_pass: int | None = None,

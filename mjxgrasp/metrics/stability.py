@@ -7,6 +7,7 @@ import jax.numpy as jnp
 
 from mjxgrasp.metrics import _checks
 from mjxgrasp.metrics.cones import contact_frames, safe_norm
+from mjxgrasp.metrics.linalg import pinv
 
 
 def _cross_matrix(r: jax.Array) -> jax.Array:
@@ -94,8 +95,8 @@ def delta_cur(forces, normals, mask, mu: float = 1.0) -> jax.Array:
 def task_forces(forces, positions, normals, com, mask, task_wrenches) -> jax.Array:
     """Anticipated contact forces f_cur + f_add for each task wrench, shape (q, C, 3).
 
-    lambda = pinv(G) w (SVD pseudoinverse, thesis eq 4.34), f_add_i = R_i lambda_i; each task
-    wrench separately, the measured forces untouched.
+    lambda = pinv(G) w (SVD pseudoinverse, thesis eq 4.34; a Jacobi SVD, metrics/linalg.py),
+    f_add_i = R_i lambda_i; each task wrench separately, the measured forces untouched.
     """
     return _task_forces(*_task_arguments(forces, positions, normals, com, mask, task_wrenches))
 
@@ -115,7 +116,7 @@ def _task_arguments(forces, positions, normals, com, mask, task_wrenches):
 
 def _task_forces(forces, positions, normals, com, mask, task_wrenches):
     g, rot = _grasp_matrix(positions, normals, com, mask)
-    lam = task_wrenches @ jnp.linalg.pinv(g).T  # (q, 3C)
+    lam = task_wrenches @ pinv(g).T  # (q, 3C)
     lam = lam.reshape(lam.shape[0], -1, 3)
     f_add = jnp.einsum("cij,qcj->qci", rot, lam)
     f_add = jnp.where(mask[None, :, None], f_add, 0.0)

@@ -22,7 +22,7 @@ import time
 import tomllib
 import types
 import typing
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
@@ -376,9 +376,12 @@ _ENGINES: dict[str, tuple[list, dict]] = {}
 class Study:
     """Builds the groups, runs chunks, writes logs and checkpoints (see module docstring)."""
 
-    def __init__(self, config: StudyConfig, out: str):
+    def __init__(self, config: StudyConfig, out: str, devices: Sequence[Any] | None = None):
+        """`devices`: where the models train, default every device JAX sees (on a CPU, one
+        per core when train.py sets them up: mjxgrasp.devices)."""
         self.config = config
         self.out = out
+        self.devices = list(devices) if devices is not None else jax.devices()
         train_config = config.train_config()
         self.num_iters = train_config.num_iters
         self.steps_per_iter = train_config.steps_per_iter
@@ -404,25 +407,37 @@ class Study:
         keys = jax.vmap(jax.random.key)(jnp.asarray(self.groups[0].seeds, jnp.uint32))
         return self.place(self._compiled["init"](keys))
 
-    def place(self, states: tuple) -> tuple:
-        """Shard the model axis (every leaf's leading axis) over all visible devices.
+    def mesh(self) -> jax.sharding.Mesh | None:
+        """The model axis split over the devices; None on one device, or when the device count
+        does not divide the seeds (every framework's group then runs on the first device)."""
+        if len(self.devices) < 2 or self.config.seeds % len(self.devices):
+            return None
+        return jax.sharding.Mesh(np.array(self.devices), ("models",))
 
-        With one device, or a seed count the device count does not divide, the states stay as
-        they are. Multi-host: call `jax.distributed.initialize()` first; `jax.devices()` then
-        spans every host and the same mesh shards the models across them. The MuJoCo C callback
-        runs on one device (XLA places host callbacks there), so sharding pays off on MJX. (A
-        ``shard_map`` of the chunk over CPU host devices, one C call per device, deadlocked:
-        docs/benchmarks.md.)
+    def place(self, states: tuple) -> tuple:
+        """Shard the model axis (every leaf's leading axis) over the mesh, or put it all on the
+        first device.
+
+        Multi-host: call `jax.distributed.initialize()` first; `jax.devices()` then spans every
+        host and the same mesh shards the models across them.
         """
-        devices = jax.devices()
-        if len(devices) < 2 or self.config.seeds % len(devices):
-            return states
-        mesh = jax.sharding.Mesh(np.array(devices), ("models",))
-        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("models"))
-        return jax.tree_util.tree_map(lambda x: jax.device_put(x, sharding), states)
+        mesh = self.mesh()
+        if mesh is None:
+            where = self.devices[0]
+        else:
+            where = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("models"))
+        return jax.tree_util.tree_map(lambda x: jax.device_put(x, where), states)
 
     def chunk_fn(self, n_iters: int):
-        if n_iters not in self._compiled:
+        """`n_iters` training iterations of every model: states -> (states, logs), jitted.
+
+        On a mesh the chunk runs as a `shard_map`: each device trains its own slice of the
+        models, env steps (and the MuJoCo C calls, one per device) included. Models never
+        interact, so the result equals one device's to float rounding (tests/test_devices.py).
+        """
+        mesh = self.mesh()
+        key = (n_iters, None if mesh is None else tuple(d.id for d in self.devices))
+        if key not in self._compiled:
 
             def run(states):
                 outs = [
@@ -431,9 +446,14 @@ class Study:
                 ]
                 return tuple(o[0] for o in outs), tuple(o[1] for o in outs)
 
+            if mesh is not None:
+                models = jax.sharding.PartitionSpec("models")
+                run = jax.shard_map(
+                    run, mesh=mesh, in_specs=models, out_specs=models, check_vma=False
+                )
             # not donated: on Ctrl-C the last completed state must still be there to save
-            self._compiled[n_iters] = jax.jit(run)
-        return self._compiled[n_iters]
+            self._compiled[key] = jax.jit(run)
+        return self._compiled[key]
 
     # files ------------------------------------------------------------------------------------
     def log_path(self, framework: str, seed: int) -> str:
