@@ -163,8 +163,22 @@ def test_jax_compat_puts_back_device_put_replicated():
     assert jax.pmap(lambda x: x * 2)(out["a"]).shape == (1, 3)
 
 
-def _finite_eval_rewards(metrics: list[dict]) -> list[float]:
-    rewards = [float(m["eval/episode_reward"]) for m in metrics if "eval/episode_reward" in m]
+def _train_with_brax(train, **settings) -> list[float]:
+    """Run a brax trainer on the 3-slot env through wrap_for_brax_training; returns its
+    evaluation rewards (each checked finite) after checking the trained parameters finite."""
+    seen = []
+    _, params, _ = train(
+        wrap_env_fn=wrap_for_brax_training,
+        episode_length=EPISODE,
+        num_envs=3,
+        num_eval_envs=3,
+        num_evals=2,
+        seed=0,
+        progress_fn=lambda step, m: seen.append(dict(m)),
+        **settings,
+    )
+    assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(params))
+    rewards = [float(m["eval/episode_reward"]) for m in seen if "eval/episode_reward" in m]
     assert rewards and all(math.isfinite(r) for r in rewards)
     return rewards
 
@@ -172,44 +186,28 @@ def _finite_eval_rewards(metrics: list[dict]) -> list[float]:
 def test_brax_ppo_trains_the_env(grasp_env):
     from brax.training.agents.ppo import train as ppo
 
-    seen = []
-    _, params, metrics = ppo.train(
+    rewards = _train_with_brax(
+        ppo.train,
         environment=grasp_env,
-        wrap_env_fn=wrap_for_brax_training,
         num_timesteps=60,
-        episode_length=EPISODE,
-        num_envs=3,
-        num_eval_envs=3,
         batch_size=3,
         num_minibatches=1,
         unroll_length=5,
         num_updates_per_batch=1,
-        num_evals=2,
-        seed=0,
-        progress_fn=lambda step, m: seen.append(dict(m)),
     )
-    assert len(_finite_eval_rewards(seen)) == 2
-    assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(params))
+    assert len(rewards) == 2
 
 
 def test_brax_sac_trains_the_env(grasp_env):
     from brax.training.agents.sac import train as sac
 
-    seen = []
-    _, params, _ = sac.train(
+    rewards = _train_with_brax(
+        sac.train,
         environment=grasp_env,
-        wrap_env_fn=wrap_for_brax_training,
         num_timesteps=120,
-        episode_length=EPISODE,
-        num_envs=3,
-        num_eval_envs=3,
         batch_size=16,
         min_replay_size=30,
         max_replay_size=300,
         grad_updates_per_step=1,
-        num_evals=2,
-        seed=0,
-        progress_fn=lambda step, m: seen.append(dict(m)),
     )
-    assert len(_finite_eval_rewards(seen)) >= 1
-    assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(params))
+    assert len(rewards) >= 1

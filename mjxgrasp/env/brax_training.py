@@ -68,6 +68,13 @@ def _key_data(rng: jax.Array) -> jax.Array:
     return rng
 
 
+def _split_key_data(data: jax.Array) -> jax.Array:
+    """(K, 2) key data -> (K, 2, 2): each key split in two, as key data."""
+    return jax.vmap(lambda k: jax.random.key_data(jax.random.split(jax.random.wrap_key_data(k))))(
+        data
+    )
+
+
 class BraxTrainingEnv(Env):
     """A batch of K = G x B grasp episodes for brax's trainers (module docstring)."""
 
@@ -135,9 +142,7 @@ class BraxTrainingEnv(Env):
             raise ValueError(
                 f"reset takes a batch of keys (K,) or raw keys (K, 2), got shape {rng.shape}"
             )
-        split = jax.vmap(lambda k: jax.random.key_data(jax.random.split(k)))(
-            jax.vmap(jax.random.wrap_key_data)(data)
-        )
+        split = _split_key_data(data)
         inner = self._inner_reset(split[:, 0])
         count = data.shape[0]
         zeros = jnp.zeros(count, jnp.float32)
@@ -194,9 +199,7 @@ class BraxTrainingEnv(Env):
 
         # auto-reset: a fresh reset (new case) for the slots that ended, on steps where any did
         key_data = state.info["reset_key"]
-        split = jax.vmap(lambda k: jax.random.key_data(jax.random.split(k)))(
-            jax.vmap(jax.random.wrap_key_data)(key_data)
-        )
+        split = _split_key_data(key_data)
         fresh = jax.lax.cond(jnp.any(done), lambda: self._inner_reset(split[:, 0]), lambda: inner)
 
         def where_done(new, old):
