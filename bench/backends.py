@@ -19,9 +19,10 @@ import time
 import jax
 import jax.numpy as jnp
 
+from mjxgrasp.env.cases import sample_objects
+from mjxgrasp.env.grasp_script import object_ground_truth
 from mjxgrasp.physics import make_physics
-from mjxgrasp.physics.scripted import object_ground_truth
-from mjxgrasp.scene import SceneConfig, sample_object_params
+from mjxgrasp.scene import SceneConfig
 
 NSUB = 4  # physics steps per control step
 
@@ -30,7 +31,7 @@ def grasp_state(ph) -> tuple:
     """(state, ctrl): the hand at the ground-truth pose, fingers closed on the objects (contacts
     as in a grasp), commanded to squeeze."""
     b = ph.batch_size
-    obj = sample_object_params(jax.random.PRNGKey(0), ph.types)
+    obj = sample_objects(jax.random.PRNGKey(0), ph.types)
     goal = object_ground_truth(ph, obj)
     state = ph.init(obj, goal, finger_pos=jnp.full((b, 3), 0.9))
     return state, jnp.concatenate([goal, jnp.full((b, 3), 1.5)], -1)

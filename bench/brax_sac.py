@@ -30,8 +30,9 @@ import numpy as np
 
 from mjxgrasp.env import EnvConfig, GraspRefineEnv, wrap_for_brax_training
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.evaluate.runner import ModelGroup, evaluate_groups
-from mjxgrasp.train.study import Study, config_from_dict
+from mjxgrasp.evaluate.runner import ModelGroup, evaluate_groups, trained_policy
+from mjxgrasp.train.config import config_from_dict
+from mjxgrasp.train.study import Study
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SUITE = os.path.join(ROOT, "configs", "test_suite.csv")
@@ -153,7 +154,7 @@ def main() -> None:
         )
         for suite, cases in suites.items():
             table = evaluate_groups(
-                [group], cases, policy if policy is not None else "trained", physics="c"
+                [group], cases, policy if policy is not None else trained_policy, physics="c"
             )
             line += f"; {suite} {success_by_type(table)}"
         print(line, flush=True)

@@ -17,7 +17,8 @@ import time
 
 import jax
 
-from mjxgrasp.train.study import Study, config_from_dict, preset
+from mjxgrasp.train.config import config_from_dict, preset
+from mjxgrasp.train.study import Study
 
 
 def tree_bytes(tree) -> int:

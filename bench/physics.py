@@ -31,9 +31,12 @@ import numpy as np
 from backends import grasp_state  # bench/backends.py, beside this script
 from mujoco import rollout
 
+from mjxgrasp.constants import OBJECT_TYPES
+from mjxgrasp.env.cases import sample_objects
+from mjxgrasp.env.grasp_env import EnvConfig
+from mjxgrasp.env.grasp_script import GraspScript, object_ground_truth, scripted_grasp
 from mjxgrasp.physics import make_physics
-from mjxgrasp.physics.scripted import GraspScript, object_ground_truth, scripted_grasp
-from mjxgrasp.scene import SceneConfig, build_mjcf, sample_object_params
+from mjxgrasp.scene import SceneConfig, build_mjcf
 
 SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 NSUB = 4  # physics steps per callback
@@ -49,7 +52,7 @@ def _rates(fn, work: int) -> tuple[float, float]:
 def holding_states(cfg: SceneConfig):
     """Final states of a scripted grasp of 10 objects per type on the c back-end."""
     ph = make_physics(cfg, 30, "c")
-    obj = sample_object_params(jax.random.PRNGKey(1), ph.types)
+    obj = sample_objects(jax.random.PRNGKey(1), ph.types)
     state, trace = jax.jit(lambda o, g: scripted_grasp(ph, o, g))(obj, object_ground_truth(ph, obj))
     return ph, state, np.asarray(trace["held"])
 
@@ -143,12 +146,12 @@ def single_thread_us(ph, st, models, nsteps: int = 400) -> float:
 
 def sweep(dts: list[float], cones: list[str], solver: str = "Newton") -> None:
     """Scripted-grasp success of 30 objects, hold-force noise and speed per (dt, cone)."""
-    script = GraspScript()
+    env = EnvConfig()
     for cone in cones:
         for dt in dts:
             cfg = SceneConfig(timestep=dt, cone=cone, solver=solver)
             ph = make_physics(cfg, 30, "c")
-            obj = sample_object_params(jax.random.PRNGKey(1), ph.types)
+            obj = sample_objects(jax.random.PRNGKey(1), ph.types)
             goal = object_ground_truth(ph, obj)
             run = jax.jit(lambda o, g, ph=ph: scripted_grasp(ph, o, g)[1])
             jax.block_until_ready(run(obj, goal))
@@ -156,11 +159,16 @@ def sweep(dts: list[float], cones: list[str], solver: str = "Newton") -> None:
             tr = jax.tree.map(np.asarray, run(obj, goal))
             wall = time.perf_counter() - t0
             held = tr["held"]
-            # hold phase: the last script.hold seconds; skip its first 0.5 s
-            nh = script.steps(script.hold)
-            f = tr["normal_force"][:, -nh + script.steps(0.5) :]
+            # the trace has a sample per chunk of the lift and hold; the hold phase is the last
+            # hold_steps policy steps: skip its first 0.5 s
+            chunk_time = 1.0 / env.control_hz / env.chunks_per_step
+            step_substeps = max(1, round(chunk_time / dt))
+            nh = env.hold_steps * env.chunks_per_step
+            f = tr["normal_force"][:, -nh + round(0.5 / chunk_time) :]
             diff_std = np.std(np.diff(f, axis=1), axis=1) / np.sqrt(2.0)
-            nsteps = f.shape[0] * tr["normal_force"].shape[1] * round(script.control_dt / dt)
+            script = GraspScript.from_env_config(env, dt)
+            per_env = script.total * script.substeps + tr["normal_force"].shape[1] * step_substeps
+            nsteps = f.shape[0] * per_env
             parts = [f"dt={dt * 1e3:g}ms cone={cone} solver={solver} held={held.sum()}/30"]
             for t, name in enumerate(("box", "cyl", "sph")):
                 k = (ph.types == t) & held
@@ -186,7 +194,7 @@ def profile(cfg: SceneConfig) -> None:
         "CG": {"solver": "CG"},
         "iterations3": {"iterations": 3},
     }
-    for t, name in enumerate(("box", "cylinder", "sphere")):
+    for t, name in enumerate(OBJECT_TYPES):
         ph = make_physics(cfg, 8, "c", types=np.full(8, t, np.int32))
         st = tile_state(src_ph, src, t, ph)
         fields = {k: np.asarray(v, np.float64) for k, v in ph.object_fields(st.obj).items()}
@@ -234,7 +242,7 @@ def vmap_methods(cfg: SceneConfig, k: int = 8, b: int = 48, nctrl: int = 10) -> 
     sequential (k calls), alternating twice; the results must be bit-identical."""
     ph = make_physics(cfg, b, "c")
     keys = jax.random.split(jax.random.PRNGKey(0), k)
-    objs = jax.vmap(lambda key: sample_object_params(key, ph.types))(keys)
+    objs = jax.vmap(lambda key: sample_objects(key, ph.types))(keys)
     goals = jax.vmap(lambda o: object_ground_truth(ph, o))(objs)
 
     def run(o, g):
@@ -299,7 +307,7 @@ def main() -> None:
         f"source grasps held={held.sum()}/30",
         flush=True,
     )
-    for t, name in enumerate(("box", "cylinder", "sphere")):
+    for t, name in enumerate(OBJECT_TYPES):
         if name not in a.types:
             continue
         for b in a.batch:

@@ -22,7 +22,8 @@ import jax.numpy as jnp
 
 from mjxgrasp.agent.sac import update
 from mjxgrasp.devices import use_cpu_devices
-from mjxgrasp.train.study import Study, StudyConfig, config_from_dict
+from mjxgrasp.train.config import StudyConfig, config_from_dict
+from mjxgrasp.train.study import EngineCache, Study
 
 _STUDY = StudyConfig()
 STUDY_MODELS = len(_STUDY.frameworks) * _STUDY.seeds
@@ -39,8 +40,9 @@ def measure(models: int, iters: int, physics: str, framework: str, rounds: int) 
             "physics": physics,
         }
     )
-    one = Study(config, "/tmp/bench_train_unused", devices=jax.devices()[:1])
-    split = Study(config, "/tmp/bench_train_unused")
+    engines = EngineCache()  # both layouts share the envs and trainers (their chunks differ)
+    one = Study(config, "/tmp/bench_train_unused", devices=jax.devices()[:1], engines=engines)
+    split = Study(config, "/tmp/bench_train_unused", engines=engines)
     layouts = {"one device": one}
     if split.mesh() is not None:
         layouts[f"{len(split.devices)} devices"] = split

@@ -6,18 +6,25 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjxgrasp.physics import make_physics
-from mjxgrasp.physics.scripted import object_ground_truth, retreat_pose, scripted_grasp
+from mjxgrasp.env.cases import sample_objects
+from mjxgrasp.env.grasp_script import object_ground_truth, scripted_grasp
+from mjxgrasp.physics import make_physics, pose_compose
 from mjxgrasp.physics.types import full_ctrl
-from mjxgrasp.scene import sample_object_params
 
 B = 30  # 10 per type
 
 
+def backed_off(goal: jax.Array, distance: float) -> jax.Array:
+    """`goal` (B, 6) moved back by `distance` along its approach axis (TCP z), clear of the
+    objects."""
+    return pose_compose(goal, jnp.broadcast_to(jnp.array([0, 0, -distance, 0, 0, 0.0]), goal.shape))
+
+
 def grasp_outcomes(backend: str, seed: int = 1, opened: bool = True, config=None) -> dict:
-    """Closed (and, if `opened`, open-finger) scripted grasps of 30 random objects."""
+    """Closed (and, if `opened`, open-finger) scripted grasps of 30 random objects: the env's
+    grasp script (close until contact, then the zero action's lift and hold)."""
     ph = make_physics(config, B, backend)
-    obj = sample_object_params(jax.random.PRNGKey(seed), ph.types)
+    obj = sample_objects(jax.random.PRNGKey(seed), ph.types)
     goal = object_ground_truth(ph, obj)
     run = jax.jit(lambda o, g, c: scripted_grasp(ph, o, g, close=c))
     _, closed = run(obj, goal, True)
@@ -32,7 +39,7 @@ def grasp_outcomes(backend: str, seed: int = 1, opened: bool = True, config=None
 
 def wrist_motion(ph) -> np.ndarray:
     """1 s contact-free wrist move (hand high above the objects): final TCP error (B,)."""
-    obj = sample_object_params(jax.random.PRNGKey(3), ph.types)
+    obj = sample_objects(jax.random.PRNGKey(3), ph.types)
     start = jnp.tile(jnp.array([0.0, -0.2, 0.45, -np.pi / 2, 0.0, 0.0]), (ph.batch_size, 1))
     target = start + jnp.array([0.05, 0.03, -0.04, 0.1, -0.05, 0.08])
     st = ph.init(obj, start)
@@ -50,9 +57,9 @@ def vmap_matches_separate(ph, nsub: int = 2, nctrl: int = 3) -> tuple[list, list
     Returns (vmapped leaves, separate leaves) per model, as numpy arrays."""
     b = ph.batch_size
     key_a, key_b = jax.random.split(jax.random.PRNGKey(11))
-    objs = [sample_object_params(k, ph.types) for k in (key_a, key_b)]
+    objs = [sample_objects(k, ph.types) for k in (key_a, key_b)]
     goals = [object_ground_truth(ph, o) for o in objs]
-    starts = [retreat_pose(g, 0.03 + 0.02 * i) for i, g in enumerate(goals)]
+    starts = [backed_off(g, 0.03 + 0.02 * i) for i, g in enumerate(goals)]
     ctrls = [jnp.concatenate([g, jnp.full((b, 3), 0.4 + 0.3 * i)], -1) for i, g in enumerate(goals)]
 
     def run(o, w, u):
@@ -95,7 +102,7 @@ def squeezed_like_reference(ph, steps: int = 10) -> tuple[np.ndarray, np.ndarray
     import mujoco
 
     b = ph.batch_size
-    obj = sample_object_params(jax.random.PRNGKey(7), ph.types)
+    obj = sample_objects(jax.random.PRNGKey(7), ph.types)
     goal = object_ground_truth(ph, obj)
     state = ph.init(obj, goal, finger_pos=jnp.full((b, 3), 0.9))
     ctrl = jnp.concatenate([goal, jnp.full((b, 3), 1.6)], -1)

@@ -92,6 +92,26 @@ def test_training_sampler_ranges_and_type_balance():
     assert cyl[:, 0].min() >= 0.03 and cyl[:, 0].max() <= 0.05 and np.all(cyl[:, 2] == 0)
 
 
+def test_object_sampler_follows_the_configs_ranges_and_slot_types():
+    """sample_objects (the physics tests' and benchmarks' objects) draws from the ranges it is
+    given, as the training cases do, with each slot's type."""
+    types = np.array([0, 1, 2] * 100, np.int32)
+    narrow = C.SamplingRanges(
+        mass=(0.3, 0.31), box_side=(0.05, 0.051), height=(0.2, 0.21), sphere_radius=(0.07, 0.071)
+    )
+    obj = C.sample_objects(jax.random.key(3), types, narrow)
+    size, mass = np.asarray(obj.size), np.asarray(obj.mass)
+    np.testing.assert_array_equal(np.asarray(obj.type), types)
+    assert mass.min() >= 0.3 and mass.max() <= 0.31
+    assert size[types == 0, :2].min() >= 0.05 and size[types == 0, :2].max() <= 0.051
+    assert size[types == 0, 2].min() >= 0.2 and size[types == 0, 2].max() <= 0.21
+    assert size[types == 1, 0].min() >= 0.03 and size[types == 1, 0].max() <= 0.05
+    assert size[types == 2, 0].min() >= 0.07 and size[types == 2, 0].max() <= 0.071
+    np.testing.assert_array_equal(np.asarray(obj.inertia_scale), narrow.inertia_scale)
+    other = C.sample_objects(jax.random.key(4), types, narrow)
+    assert not np.array_equal(np.asarray(other.size), size)
+
+
 def test_training_sampler_key_determinism():
     key = jax.random.key(7)
     a = C.sample_training_case(key)

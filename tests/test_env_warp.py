@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from _env_common import check_blown_up_env_is_contained, ground_truth_cuboids
 
+from mjxgrasp.env.cases import sample_objects
 from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.env.grasp_script import object_ground_truth
 from mjxgrasp.physics import make_physics, resolve_backend, warp_backend
-from mjxgrasp.physics.scripted import object_ground_truth, retreat_pose
-from mjxgrasp.scene import sample_object_params
-from tests._physics_common import vmap_matches_separate
+from tests._physics_common import backed_off, vmap_matches_separate
 
 pytestmark = pytest.mark.slow
 
@@ -70,10 +70,10 @@ def test_warp_contact_overflow_marks_the_world_blown_up(monkeypatch):
     quietly wrong grasp."""
     monkeypatch.setattr(warp_backend, "CONTACTS_PER_WORLD", 1)
     ph = make_physics(None, 2, "warp", types=np.array([0, 0]))
-    obj = sample_object_params(jax.random.PRNGKey(0), ph.types)
+    obj = sample_objects(jax.random.PRNGKey(0), ph.types)
     goal = object_ground_truth(ph, obj)
     # the cuboids drop the spawn clearance (1 cm) onto the ground: 4 box-plane contacts each
-    state = ph.init(obj, retreat_pose(goal))
+    state = ph.init(obj, backed_off(goal, 0.12))
     state = jax.jit(lambda s: jax.lax.fori_loop(0, 20, lambda _, x: ph.step(x, x.ctrl, 1), s))(
         state
     )

@@ -3,16 +3,24 @@ every output exists and agrees with the others; the statistics against scipy; ba
 
 import json
 import os
+import shlex
+import subprocess
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy import stats as scipy_stats
 
+from mjxgrasp import provenance
+from mjxgrasp.agent.networks import NetworkConfig, actor_apply, init_actor
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.evaluate import cli, report, runner
+from mjxgrasp.evaluate.export import export_actors, load_run_actors, run_metadata
+from mjxgrasp.evaluate.numpy_actor import NumpyActor
 from mjxgrasp.evaluate.stats import paired_t_test, success_rate
-from mjxgrasp.train.study import config_from_dict, run_study
+from mjxgrasp.train.config import StudyConfig, config_from_dict
+from mjxgrasp.train.study import run_study
 
 SUITE = os.path.join(os.path.dirname(__file__), "..", "configs", "test_suite.csv")
 
@@ -96,12 +104,73 @@ def trained_run(tmp_path_factory):
     return out
 
 
+EVAL_ARGS = ["--render", "1", "--export"]
+
+
 @pytest.fixture(scope="module")
 def evaluated(trained_run, small_suite, tmp_path_factory):
     out = str(tmp_path_factory.mktemp("eval") / "eval")
     argv = ["--run", trained_run, "--cases", small_suite, "--out", out, "--physics", "c"]
-    assert cli.main([*argv, "--render", "1", "--export"]) == 0
+    assert cli.main([*argv, *EVAL_ARGS]) == 0
     return out
+
+
+def _head() -> tuple[str | None, bool | None]:
+    """This checkout's commit and whether tracked files changed, by git itself (None without)."""
+    try:
+        run = lambda *a: subprocess.run(  # noqa: E731
+            ["git", *a], cwd=provenance.PACKAGE_ROOT, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        return run("rev-parse", "HEAD"), bool(run("status", "--porcelain", "-uno"))
+    except (OSError, subprocess.SubprocessError):
+        return None, None
+
+
+def test_summary_records_its_provenance(evaluated, trained_run, small_suite):
+    """summary.json's meta: the git commit (and a dirty tree), the config fingerprint of the
+    run, and the command line; summary.md lists them too."""
+    with open(os.path.join(evaluated, "summary.json")) as handle:
+        meta = json.load(handle)["meta"]
+    with open(os.path.join(trained_run, "config.json")) as handle:
+        assert meta["config_fingerprint"] == json.load(handle)["fingerprint"]
+    commit, dirty = _head()
+    assert (meta["git_commit"], meta["git_dirty"]) == (commit, dirty)
+    argv = ["--run", trained_run, "--cases", small_suite, "--out", evaluated, "--physics", "c"]
+    assert meta["command"] == shlex.join(["eval.py", *argv, *EVAL_ARGS])
+    assert shlex.split(meta["command"])[1:] == [*argv, *EVAL_ARGS]
+    text = open(os.path.join(evaluated, "summary.md")).read()
+    assert f"- config_fingerprint: {meta['config_fingerprint']}" in text
+    assert f"- command: {meta['command']}" in text
+
+
+def test_git_state_without_git_or_a_repository(tmp_path, monkeypatch):
+    assert provenance.git_state(str(tmp_path)) == {"git_commit": None, "git_dirty": None}
+    monkeypatch.setenv("PATH", str(tmp_path))  # no git on the path
+    assert provenance.git_state() == {"git_commit": None, "git_dirty": None}
+
+
+def test_a_trained_run_loads_and_exports_for_numpy(trained_run):
+    """A run as train.py writes it (not a hand-made checkpoint): every framework and seed of its
+    config.json loads, and each exported numpy actor acts as the JAX actor."""
+    with open(os.path.join(trained_run, "config.json")) as handle:
+        config = json.load(handle)["config"]
+    actors = load_run_actors(trained_run)
+    assert list(actors) == config["frameworks"]
+    for seeds, params in actors.values():
+        np.testing.assert_array_equal(seeds, np.arange(config["seeds"]) + config["first_seed"])
+        assert jax.tree.leaves(params)[0].shape[0] == config["seeds"]
+    out = os.path.join(os.path.dirname(trained_run), "numpy-actors")
+    paths = export_actors(actors, out, run_metadata(trained_run))
+    assert len(paths) == len(actors) * config["seeds"] + 1  # and numpy_actor.py
+    rng = np.random.default_rng(4)
+    for path in paths[:-1]:
+        actor = NumpyActor.load(path)
+        seeds, params = actors[actor.meta["framework"]]
+        m = int(np.flatnonzero(seeds == actor.meta["seed"])[0])
+        model = jax.tree.map(lambda x, m=m: x[m], params)
+        obs = rng.random((4, actor.obs_size)).astype(np.float32)
+        expected = np.asarray(jnp.tanh(actor_apply(model, jnp.asarray(obs))[0]))
+        np.testing.assert_allclose(actor.act(obs), expected, atol=1e-5)
 
 
 def test_eval_writes_every_output_and_they_agree(evaluated, small_suite):
@@ -188,6 +257,8 @@ def test_baselines_run_without_a_run(small_suite, tmp_path):
     )
     table = report.read_cases_csv(os.path.join(out, "cases.csv"))
     assert set(table["framework"]) == {"scripted"} and len(table["seed"]) == 16
+    with open(os.path.join(out, "summary.json")) as handle:  # the default config's envs
+        assert json.load(handle)["meta"]["config_fingerprint"] == StudyConfig().fingerprint()
     # an earlier evaluation is not overwritten without a word (it once was)
     again = ["--policy", "scripted", "--cases", small_suite, "--out", out, "--no-plots"]
     before = os.path.getmtime(os.path.join(out, "cases.csv"))
@@ -226,21 +297,81 @@ def test_bad_input_gives_clear_errors(small_suite, tmp_path, capsys):
     assert "--export writes a run's actors" in capsys.readouterr().err
 
 
-def test_a_policy_function_is_evaluated_like_the_named_policy(small_suite):
-    """evaluate_groups takes policy(actor, obs, key) -> actions (brax's policies go in so):
-    a function giving the zero action reproduces the scripted baseline's episodes."""
+def test_named_policies_are_their_functions(small_suite):
+    """eval.py's --policy names map to the public policy functions, which act as documented."""
+    assert runner.POLICY_FUNCTIONS == {
+        "trained": runner.trained_policy,
+        "scripted": runner.zero_policy,
+        "random": runner.random_policy,
+    }
+    assert runner.POLICIES == ("trained", "scripted", "random")
+    for name, function in runner.POLICY_FUNCTIONS.items():
+        assert runner.named_policy(name) is function
+    with pytest.raises(ValueError, match="unknown policy 'greedy'; valid: trained, scripted"):
+        runner.named_policy("greedy")
+    obs = jax.random.uniform(jax.random.key(1), (5, 70))
+    actor = init_actor(jax.random.key(2), NetworkConfig(obs_size=70, act_size=9, hidden=(8,)))
+    key = jax.random.key(3)
+    np.testing.assert_array_equal(
+        runner.trained_policy(actor, obs, key), jnp.tanh(actor_apply(actor, obs)[0])
+    )
+    np.testing.assert_array_equal(runner.zero_policy(None, obs, key), np.zeros((5, 9)))
+    random = runner.random_policy(None, obs, key)
+    np.testing.assert_array_equal(random, jax.random.uniform(key, (5, 9), minval=-1.0, maxval=1.0))
+    assert np.all(np.abs(random) <= 1) and not np.array_equal(
+        random, runner.random_policy(None, obs, jax.random.key(4))
+    )
+    # the evaluator takes functions; a name is refused with the way to its function
     cases = case_lib.load_cases(small_suite)
     groups = runner.baseline_groups("scripted", 1)
-    named = runner.evaluate_groups(groups, cases, "scripted", physics="c")
+    with pytest.raises(TypeError, match=r"named_policy\('scripted'\)"):
+        runner.evaluate_groups(groups, cases, "scripted", physics="c")
+    with pytest.raises(ValueError, match="columns must name outcome columns"):
+        runner.make_evaluator(groups, cases, runner.zero_policy, "c", columns=("held",))
+
+
+def test_start_states_are_the_evaluators(small_suite):
+    """start_states and rollout with a model's key re-run the evaluator's episodes (the same
+    outcomes; the random policy shows the policy keys too), and a StatePolicy is evaluated like
+    the function it wraps."""
+    cases = case_lib.load_cases(small_suite)
+    (group,) = runner.baseline_groups("random", 1)
+    table = runner.evaluate_groups([group], cases, runner.random_policy, physics="c")
+    env = runner.case_env(group.env_config, cases, "c")
     calls = []
 
-    def zero(actor, obs, key):
-        calls.append(obs.shape)
-        return jnp.zeros((obs.shape[0], 9))
+    def state_random(params, state, key):
+        calls.append(state.info["step"].shape)
+        return runner.random_policy(params, state.obs, key)
 
-    given = runner.evaluate_groups(groups, cases, zero, physics="c")
-    assert calls and calls[0] == (16, 70)
-    for column in ("sustained_holding", "episode_return", "eps_force"):
-        np.testing.assert_array_equal(given[column], named[column])
-    with pytest.raises(ValueError, match="or a function policy"):
-        runner.evaluate_groups(groups, cases, "greedy", physics="c")
+    @jax.jit
+    def episodes(key):
+        start = runner.start_states(env, cases, key)
+        _, key_policy = runner.split_eval_key(key)
+        model = runner.model_key(key_policy, jnp.uint32(0))
+
+        def one(params):  # one model's vmap, as the evaluator's
+            return runner.rollout(env, runner.StatePolicy(state_random), params, model, start)
+
+        final, ret = jax.vmap(one)(jnp.zeros(1))
+        return start, final, ret
+
+    start, final, ret = episodes(runner.eval_key())
+    assert calls and calls[0] == (16,)
+    np.testing.assert_array_equal(start.info["reset_unstable"], table["reset_unstable"] > 0)
+    for column in ("sustained_lifting", "sustained_holding", "failed", "episode_length"):
+        given = final.info["step" if column == "episode_length" else column][0]
+        np.testing.assert_array_equal(np.asarray(given, np.float64), table[column], column)
+    # values to float32 rounding: XLA rounds the rewards' sums by the graph around them
+    np.testing.assert_allclose(ret[0], table["episode_return"], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(
+        final.metrics["eps_force"][0], table["eps_force"], rtol=1e-6, atol=1e-7
+    )
+    # a StatePolicy, and an evaluator of two columns (XLA drops the rest of the work)
+    wrapped = runner.StatePolicy(lambda p, state, k: runner.random_policy(p, state.obs, k))
+    columns = ("sustained_holding", "episode_return")
+    (evaluate,) = runner.make_evaluator([group], cases, wrapped, "c", columns=columns)
+    again = evaluate(runner.eval_key())
+    assert set(again) == set(columns)
+    np.testing.assert_array_equal(again["sustained_holding"][0], table["sustained_holding"])
+    np.testing.assert_allclose(again["episode_return"][0], table["episode_return"], rtol=1e-6)

@@ -6,7 +6,6 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 
 import jax
 import jax.numpy as jnp
@@ -26,12 +25,11 @@ from mjxgrasp.evaluate.export import (
 from mjxgrasp.evaluate.numpy_actor import NumpyActor
 from mjxgrasp.scene.mjcf import SceneConfig
 from mjxgrasp.train.checkpoint import save_checkpoint
+from mjxgrasp.train.config import StudyConfig
 from mjxgrasp.train.loop import TrainState
-from mjxgrasp.train.study import StudyConfig
 
 OBS_SIZES = {"epsdelta-full": 70, "epsdelta-none": 7}  # contact 'full' and 'none'
 SEEDS = np.array([7, 3])  # out of order on purpose: exports come back sorted by seed
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _stacked_actors(key, obs_size, n, hidden=(256, 256)):
@@ -231,28 +229,6 @@ def test_load_run_actors_from_training_checkpoint(tmp_path):
     np.testing.assert_allclose(
         actor.act(obs), _jax_action(_model(stored["epsdelta-full"], 1), obs), atol=1e-5
     )
-
-
-@pytest.mark.skipif(
-    not os.path.isfile(os.path.join(REPO, "runs", "smoke", "checkpoint.npz")),
-    reason="no local runs/smoke training run",
-)
-def test_load_real_smoke_run():
-    run = os.path.join(REPO, "runs", "smoke")
-    with open(os.path.join(run, "config.json")) as handle:
-        config = json.load(handle)["config"]
-    actors = load_run_actors(run)
-    assert list(actors) == config["frameworks"]
-    rng = np.random.default_rng(4)
-    for fw, (seeds, params) in actors.items():
-        np.testing.assert_array_equal(seeds, np.arange(config["seeds"]) + config["first_seed"])
-        with tempfile.TemporaryDirectory() as out:
-            paths = export_actors({fw: (seeds, params)}, out)
-            for m, path in enumerate(paths[:-1]):
-                actor = NumpyActor.load(path)
-                obs = rng.random((4, actor.obs_size)).astype(np.float32)
-                expected = _jax_action(_model(params, m), obs)
-                np.testing.assert_allclose(actor.act(obs), expected, atol=1e-5)
 
 
 def test_run_errors(tmp_path):

@@ -54,8 +54,9 @@ def test_success_by_group_matches_hand_counts():
     assert stats["zeta"]["B"] == pytest.approx((0.25, 0.5))
     # alpha A: seeds 0, 0.5, 1 -> mean 0.5, std 0.5, SE2 = 2 * 0.5 / sqrt 3.
     assert stats["alpha"]["A"] == pytest.approx((0.5, 1.0 / math.sqrt(3.0)))
-    # alpha B: one seed only -> SE 0.
-    assert stats["alpha"]["B"] == (1.0, 0.0)
+    # alpha B: one seed only -> no spread to estimate: SE NaN, as stats.success_rate says
+    mean, se2 = stats["alpha"]["B"]
+    assert mean == 1.0 and math.isnan(se2)
 
 
 def test_success_by_object_type_counts_only_seeds_with_rows():
@@ -65,7 +66,7 @@ def test_success_by_object_type_counts_only_seeds_with_rows():
     # zeta sphere: seed 0 -> 0/3, seed 1 -> 0/1.
     assert stats["zeta"]["sphere"] == pytest.approx((0.0, 0.0))
     assert set(stats["alpha"]) == {"box", "cylinder"}
-    assert stats["alpha"]["cylinder"] == (1.0, 0.0)
+    assert stats["alpha"]["cylinder"][0] == 1.0 and math.isnan(stats["alpha"]["cylinder"][1])
 
 
 def test_success_by_group_rejects_bad_input():
@@ -130,11 +131,11 @@ def test_training_curves_match_direct_moving_average(tmp_path):
         np.testing.assert_allclose(b[f"{name}_mean"], smooth.mean(axis=0), rtol=1e-12, atol=1e-12)
         se2 = 2.0 * smooth.std(axis=0, ddof=1) / np.sqrt(3.0)
         np.testing.assert_allclose(b[f"{name}_se2"], se2, rtol=1e-10, atol=1e-12)
-    a = curves["a-frame"]  # one seed: the mean is its own average, the SE is 0
+    a = curves["a-frame"]  # one seed: the mean is its own average, the SE unknown (NaN)
     np.testing.assert_allclose(
         a["episode_return_mean"], _reference_average(logs[("a-frame", 3)][:, 1], window)
     )
-    assert not a["episode_return_se2"].any()
+    assert np.isnan(a["episode_return_se2"]).all()
     # Default window 30 on 12 episodes: a running mean from the first episode.
     wide = P.training_curves(tmp_path)["a-frame"]["eps_force_mean"]
     x = logs[("a-frame", 3)][:, 2]
@@ -188,21 +189,83 @@ def _assert_png(path, height: int, width: int) -> None:
     assert image[..., :3].std() > 0.05  # something was drawn, not a blank canvas
 
 
-def test_plots_write_readable_pngs_of_the_figure_size(tmp_path):
-    rng = np.random.default_rng(1)
-    table = _cases_table(rng)
-    out = tmp_path / "new" / "folder"
-    # Pixel sizes: figure inches (12x9, 10x5, 15x4.5, 18x8) times 120 dpi.
-    got = P.plot_success_vs_error(table, out / "error.png")
-    assert got == str(out / "error.png")
-    _assert_png(got, 1080, 1440)
-    _assert_png(P.plot_success_by_object(table, out / "object.png"), 600, 1200)
-    _assert_png(P.plot_success_vs_mass(table, out / "mass.png", bins=4), 540, 1800)
-    for fw, seed, n in (("epsdelta-full", 0, 35), ("epsdelta-full", 1, 31), ("binary-full", 0, 33)):
-        _write_log(tmp_path / "run" / "logs" / fw / f"seed_{seed:03d}.csv", fw, seed,
-                   rng.uniform(size=(n, 7)))  # fmt: skip
-    got = P.plot_training_curves(tmp_path / "run", out / "train.png", window=5)
-    _assert_png(got, 960, 2160)
+def _seed_mean(table, rows) -> float:
+    """Mean over seeds of each seed's success over `rows` (computed here, not by plots)."""
+    seeds = np.unique(table["seed"][rows])
+    return float(
+        np.mean([table["sustained_holding"][rows & (table["seed"] == s)].mean() for s in seeds])
+    )
+
+
+def _errorbar_lines(ax) -> dict:
+    """Label -> data line of each error-bar series of `ax`, in drawing order."""
+    from matplotlib.container import ErrorbarContainer
+
+    return {c.get_label(): c.lines[0] for c in ax.containers if isinstance(c, ErrorbarContainer)}
+
+
+def test_figures_plot_the_tables_success_rates(tmp_path):
+    """The bars and lines drawn are the table's per-seed success means (%), per framework."""
+    import matplotlib.pyplot as plt
+
+    table = _cases_table(np.random.default_rng(1))
+    fws = ["epsdelta-full", "binary-full"]
+    fig = P.success_by_object_figure(table)
+    from matplotlib.container import BarContainer
+
+    bars = [c for c in fig.axes[0].containers if isinstance(c, BarContainer)]
+    assert len(bars) == 2
+    for fw, container in zip(fws, bars, strict=True):
+        heights = [patch.get_height() for patch in container.patches]
+        want = [_seed_mean(table, (table["framework"] == fw) & (table["object_type"] == k))
+                for k in P.OBJECT_TYPES] + [_seed_mean(table, table["framework"] == fw)]  # fmt: skip
+        np.testing.assert_allclose(heights, 100 * np.array(want), rtol=1e-12)
+    plt.close(fig)
+    fig = P.success_vs_error_figure(table)
+    assert len(fig.axes) == 4  # all objects, then box, cylinder, sphere
+    for ax, kind in zip(fig.axes, (None, *P.OBJECT_TYPES), strict=True):
+        lines = _errorbar_lines(ax)
+        assert list(lines) == fws
+        for fw, line in lines.items():
+            in_kind = np.ones(len(table["framework"]), bool) if kind is None else (
+                table["object_type"] == kind)  # fmt: skip
+            want = [_seed_mean(table, (table["framework"] == fw) & in_kind
+                               & (table["case_letter"] == letter)) for letter in "ABCDEFGH"]  # fmt: skip
+            np.testing.assert_allclose(line.get_ydata(), 100 * np.array(want), rtol=1e-12)
+    plt.close(fig)
+    index, _ = mass_bins(table["mass"], 4)
+    fig = P.success_vs_mass_figure(table, bins=4)
+    for ax, kind in zip(fig.axes, P.OBJECT_TYPES, strict=True):
+        line = _errorbar_lines(ax)["binary-full"]
+        rows = (table["framework"] == "binary-full") & (table["object_type"] == kind)
+        want = [_seed_mean(table, rows & (index == b)) for b in range(4)]
+        np.testing.assert_allclose(line.get_ydata(), 100 * np.array(want), rtol=1e-12)
+    plt.close(fig)
+    # the PNG is that figure: it reads back at the figure's size, not blank
+    got = P.plot_success_by_object(table, tmp_path / "new" / "folder" / "object.png")
+    assert got == str(tmp_path / "new" / "folder" / "object.png")
+    _assert_png(got, 600, 1200)
+
+
+def test_training_curve_figure_draws_the_smoothed_logs(tmp_path):
+    import matplotlib.pyplot as plt
+
+    rng = np.random.default_rng(3)
+    logs = {("epsdelta-full", 0): rng.uniform(size=(35, 7)),
+            ("epsdelta-full", 1): rng.uniform(size=(31, 7))}  # fmt: skip
+    for (fw, seed), values in logs.items():
+        _write_log(tmp_path / "run" / "logs" / fw / f"seed_{seed:03d}.csv", fw, seed, values)
+    fig = P.training_curves_figure(tmp_path / "run", window=5)
+    for j, name in enumerate(P.CURVE_NAMES):
+        ax = fig.axes[j]
+        (line,) = [line for line in ax.lines if line.get_label() == "epsdelta-full"]
+        smooth = np.stack([_reference_average(logs[("epsdelta-full", s)][:, j], 5)[:31]
+                           for s in (0, 1)])  # fmt: skip
+        scale = 100.0 if name == "sustained_holding" else 1.0
+        np.testing.assert_allclose(line.get_xdata(), np.arange(1, 32))
+        np.testing.assert_allclose(line.get_ydata(), scale * smooth.mean(0), rtol=1e-10)
+    plt.close(fig)
+    _assert_png(P.plot_training_curves(tmp_path / "run", tmp_path / "t.png", window=5), 960, 2160)
 
 
 def test_plots_handle_a_missing_object_type_and_reject_bad_arguments(tmp_path):

@@ -11,17 +11,20 @@ import pytest
 
 from mjxgrasp.agent.sac import SACConfig
 from mjxgrasp.train import cli
-from mjxgrasp.train import study as study_lib
 from mjxgrasp.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from mjxgrasp.train.frameworks import FRAMEWORKS, parse_frameworks
-from mjxgrasp.train.study import (
-    Study,
+from mjxgrasp.train.config import (
+    CONFIG_VERSION,
     StudyConfig,
     config_from_dict,
     config_from_saved,
     load_config_file,
-    run_study,
+    load_run_config,
 )
+from mjxgrasp.train.frameworks import FRAMEWORKS, parse_frameworks
+from mjxgrasp.train.study import EngineCache, Study, run_study, state_added_since
+
+# one cache for the whole module: its runs of TINY build and compile once
+ENGINES = EngineCache()
 
 
 def test_framework_names_and_groups():
@@ -101,8 +104,9 @@ def test_checkpoints_round_trip_atomically_and_reject_other_structures(tmp_path)
 
 
 def test_checkpoint_without_a_metric_added_later_still_resumes(tmp_path):
-    """State the code gained after a checkpoint was written: only the named leaves may be
-    missing, and they take the fresh template's value."""
+    """State the code gained after a checkpoint of version 0 was written: only the named leaves
+    may be missing, and they take the fresh template's value; a checkpoint of the current
+    version must have them all."""
     old = {"metrics": {"reward_total": np.ones(3)}, "w": np.arange(3.0)}
     path = tmp_path / "old.npz"
     save_checkpoint(path, old, {})
@@ -112,13 +116,14 @@ def test_checkpoint_without_a_metric_added_later_still_resumes(tmp_path):
     }
     with pytest.raises(CheckpointError, match="reward_holding"):
         load_checkpoint(path, template)
-    loaded, _ = load_checkpoint(path, template, study_lib._metric_added_later)
+    loaded, _ = load_checkpoint(path, template, state_added_since(0))
     np.testing.assert_array_equal(np.asarray(loaded["metrics"]["reward_holding"]), np.zeros(3))
     np.testing.assert_array_equal(np.asarray(loaded["metrics"]["reward_total"]), np.ones(3))
     np.testing.assert_array_equal(np.asarray(loaded["w"]), old["w"])
     template["extra"] = np.zeros(2)  # anything else missing still refuses the checkpoint
     with pytest.raises(CheckpointError, match="extra"):
-        load_checkpoint(path, template, study_lib._metric_added_later)
+        load_checkpoint(path, template, state_added_since(0))
+    assert state_added_since(CONFIG_VERSION) is None
 
 
 TINY = config_from_dict(
@@ -145,7 +150,7 @@ def _leaves(tree):
 
 
 def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
-    straight = run_study(TINY, str(tmp_path / "straight"), progress=False)
+    straight = run_study(TINY, str(tmp_path / "straight"), progress=False, engines=ENGINES)
     assert straight["iterations"] == 2
     # TensorBoard holds the framework's figures against env steps (was a 40-byte header only)
     from _env_common import read_tensorboard_scalars
@@ -158,7 +163,7 @@ def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
         33,
         66,
     ]  # env steps: 11 x 3 envs an iteration
-    reference = Study(TINY, str(tmp_path / "straight"))
+    reference = Study(TINY, str(tmp_path / "straight"), engines=ENGINES)
     final, done = reference.restore()
     assert done == 2
     # the two seeds of one framework are different models
@@ -167,14 +172,16 @@ def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
     assert not np.allclose(np.asarray(first[0]), np.asarray(first[1]))
 
     # the same run, stopped after one chunk (its checkpoint) and resumed by a fresh driver
-    interrupted = Study(TINY, str(tmp_path / "resumed"))
+    interrupted = Study(TINY, str(tmp_path / "resumed"), engines=ENGINES)
     states = interrupted.init_states()
     states, logs = interrupted.chunk_fn(1)(states)
-    interrupted.write_logs(logs, 0, 1)
+    interrupted.logs.write(logs, 0)
     interrupted.save(states, 1)
-    resumed = run_study(TINY, str(tmp_path / "resumed"), resume=True, progress=False)
+    resumed = run_study(
+        TINY, str(tmp_path / "resumed"), resume=True, progress=False, engines=ENGINES
+    )
     assert resumed["iterations"] == 2
-    again, _ = Study(TINY, str(tmp_path / "resumed")).restore()
+    again, _ = Study(TINY, str(tmp_path / "resumed"), engines=ENGINES).restore()
     for a, b in zip(_leaves(final), _leaves(again), strict=True):
         np.testing.assert_array_equal(a, b)
     for seed in (0, 1):
@@ -185,23 +192,34 @@ def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
     # a run killed after writing a chunk's logs but before its first checkpoint (a torn row at
     # the end): resumed, or started again without --resume, its logs equal the straight run's
     for name, resume in (("died", True), ("died-again", False)):
-        died = Study(TINY, str(tmp_path / name))
+        died = Study(TINY, str(tmp_path / name), engines=ENGINES)
         died.write_config()
         _, logs = died.chunk_fn(1)(died.init_states())
-        died.write_logs(logs, 0, 1)
-        with open(died.log_path("epsdelta-none", 0), "a") as handle:
+        died.logs.write(logs, 0)
+        with open(died.logs.path("epsdelta-none", 0), "a") as handle:
             handle.write("epsdelta-none,0,3")
-        again_run = run_study(TINY, str(tmp_path / name), resume=resume, progress=False)
+        again_run = run_study(
+            TINY, str(tmp_path / name), resume=resume, progress=False, engines=ENGINES
+        )
         assert again_run["iterations"] == 2
         for seed in (0, 1):
             log = f"logs/epsdelta-none/seed_{seed:03d}.csv"
             assert (tmp_path / name / log).read_text() == (tmp_path / "straight" / log).read_text()
     # a second fresh run into the same folder is refused; resuming with other settings is refused
     with pytest.raises(FileExistsError, match="--resume"):
-        run_study(TINY, str(tmp_path / "resumed"), progress=False)
+        run_study(TINY, str(tmp_path / "resumed"), progress=False, engines=ENGINES)
     other = dataclasses.replace(TINY, seeds=3)
     with pytest.raises(CheckpointError, match="another configuration"):
         Study(other, str(tmp_path / "resumed")).restore()
+    # the run's files record the version they are written in; a newer one is refused by name
+    saved = json.loads((tmp_path / "straight" / "config.json").read_text())
+    assert saved["config"]["config_version"] == CONFIG_VERSION
+    checkpoint = tmp_path / "straight" / "checkpoint.npz"
+    tree, meta = load_checkpoint(checkpoint, {"epsdelta-none": final[0]})
+    assert meta["config_version"] == CONFIG_VERSION
+    save_checkpoint(checkpoint, tree, {**meta, "config_version": CONFIG_VERSION + 1})
+    with pytest.raises(CheckpointError, match="newer than this code knows"):
+        Study(TINY, str(tmp_path / "straight"), engines=ENGINES).restore()
 
 
 SHARDED_RUN = """
@@ -228,7 +246,7 @@ def test_models_sharded_over_two_devices_give_the_same_result(tmp_path):
     subprocess.run(
         [sys.executable, "-c", SHARDED_RUN], cwd=tmp_path, env=env, check=True, timeout=900
     )
-    study = Study(TINY, str(tmp_path / "single"))
+    study = Study(TINY, str(tmp_path / "single"), engines=ENGINES)
     states, _ = study.chunk_fn(1)(study.init_states())
     single = jax.tree_util.tree_leaves(states[0].learner)
     with np.load(tmp_path / "out.npz") as sharded:
@@ -238,8 +256,9 @@ def test_models_sharded_over_two_devices_give_the_same_result(tmp_path):
 
 def test_settings_added_later_keep_old_runs_fingerprints():
     default = StudyConfig()
-    # a config.json written before contact_solimp and noslip_iterations existed
+    # a config.json written before contact_solimp and noslip_iterations existed (version 0)
     plain = default.to_dict()
+    del plain["config_version"]
     for name in ("contact_solimp", "noslip_iterations"):
         del plain["env"]["scene"][name]
     del plain["env"]["rewards"]["holding_weight"]
@@ -254,6 +273,29 @@ def test_settings_added_later_keep_old_runs_fingerprints():
     assert old.fingerprint() == then != default.fingerprint()
     repo = os.path.join(os.path.dirname(__file__), "..", "configs", "no-slip-off.toml")
     assert load_config_file(repo).fingerprint() == old.fingerprint()
+
+
+def test_saved_configs_carry_their_version_and_a_newer_one_is_refused(tmp_path):
+    plain = TINY.to_dict()
+    assert plain["config_version"] == CONFIG_VERSION
+    assert config_from_saved(plain) == TINY
+    # the version is not a setting: the fingerprint is the one before versions were recorded
+    assert "config_version" not in TINY.fingerprinted()
+    # only a file older than a setting takes its value from before: a current one that lacks it
+    # has today's default
+    current = json.loads(json.dumps(plain))
+    del current["env"]["scene"]["noslip_iterations"]
+    assert config_from_saved(current).env.scene.noslip_iterations == 3
+    del current["config_version"]
+    assert config_from_saved(current).env.scene.noslip_iterations == 0
+    run = tmp_path / "run"
+    run.mkdir()
+    newer = {**plain, "config_version": CONFIG_VERSION + 1}
+    (run / "config.json").write_text(json.dumps({"config": newer}))
+    with pytest.raises(ValueError, match=r"config.json: config_version \d+ is newer than"):
+        load_run_config(str(run))
+    with pytest.raises(ValueError, match="config_version must be an integer"):
+        config_from_saved({**plain, "config_version": "1"})
 
 
 def test_tuple_settings_from_toml(tmp_path):
@@ -341,7 +383,7 @@ def test_checkpoint_write_removes_killed_writers_temporaries_and_is_world_readab
 def test_resume_reads_the_runs_config_and_names_a_contradicting_flag(tmp_path, capsys):
     """`train.py --out RUN --resume` once needed every original flag again."""
     out = str(tmp_path / "run")
-    Study(TINY, out).write_config()
+    Study(TINY, out, engines=ENGINES).write_config()
     parser = cli.build_parser()
     argv = ["--out", out, "--resume"]
     resumed = cli.config_from_args(parser.parse_args(argv), argv)

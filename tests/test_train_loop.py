@@ -1,13 +1,17 @@
 """The generic SAC loop on the toy point-mass task: schedule, determinism, seeds, validity, learning."""
 
+from typing import Any
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from mjxgrasp.agent import SACConfig
+from mjxgrasp.agent.networks import actor_apply
 from mjxgrasp.agent.toy_env import PointMassReach
-from mjxgrasp.train import TrainConfig, episode_table, evaluate_policy, make_train
+from mjxgrasp.train import TrainConfig, episode_table, make_train
+from mjxgrasp.tree import select_leading
 
 SMALL = SACConfig(hidden=(32, 32), learning_rate=1e-3, tau=0.01)
 
@@ -17,6 +21,27 @@ def _leaves_equal(a, b):
         np.array_equal(x, y, equal_nan=True)
         for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True)
     )
+
+
+def _evaluate_toy_policy(
+    env: Any, actor: Any, key: jax.Array, num_episodes: int, max_steps: int
+) -> dict[str, jax.Array]:
+    """Deterministic (tanh(mean)) returns and final metrics of ``num_episodes`` fresh episodes of
+    the (unbatched) toy env, each run until its first ``done`` or ``max_steps``."""
+    states = jax.vmap(env.reset)(jax.random.split(key, num_episodes))
+
+    def body(carry: tuple, _: None) -> tuple[tuple, None]:
+        state, ret, alive, final = carry
+        mean, _ = actor_apply(actor, state.obs)
+        nxt = jax.vmap(env.step)(state, jnp.tanh(mean))
+        ret = ret + jnp.where(alive, nxt.reward, 0.0)
+        final = select_leading(alive, nxt.metrics, final)
+        alive = alive & ~(nxt.done > 0)
+        return (nxt, ret, alive, final), None
+
+    init = (states, jnp.zeros((num_episodes,)), jnp.ones((num_episodes,), bool), states.metrics)
+    (_, ret, _, final), _ = jax.lax.scan(body, init, None, length=max_steps)
+    return {"episode_return": ret, **final}
 
 
 def test_thesis_schedule_and_chunked_run_equals_full_run():
@@ -123,7 +148,7 @@ def test_sac_learns_point_mass_reaching():
     sac = SACConfig(hidden=(64, 64), learning_rate=1e-3, tau=0.005, gamma=0.9)
     cfg = TrainConfig(total_steps=3000, sac=sac)
     state, logs = jax.jit(make_train(env, cfg).train)(jax.random.PRNGKey(0))
-    ev = evaluate_policy(env, state.learner.actor, jax.random.PRNGKey(5), 256, env.horizon)
+    ev = _evaluate_toy_policy(env, state.learner.actor, jax.random.PRNGKey(5), 256, env.horizon)
     learned = float(ev["episode_return"].mean())
     random = _random_policy_return(env, jax.random.PRNGKey(5), 256, env.horizon)
     # Random actions: about -20 (distance ~1 kept for 20 steps); reaching the goal: about -3.

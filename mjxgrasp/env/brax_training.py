@@ -35,6 +35,7 @@ import numpy as np
 from brax.envs.base import Env, State
 
 from mjxgrasp.env.grasp_env import GraspRefineEnv
+from mjxgrasp.tree import select_leading
 
 
 def _device_put_replicated(x: Any, devices: list) -> Any:
@@ -202,10 +203,7 @@ class BraxTrainingEnv(Env):
         split = _split_key_data(key_data)
         fresh = jax.lax.cond(jnp.any(done), lambda: self._inner_reset(split[:, 0]), lambda: inner)
 
-        def where_done(new, old):
-            return jnp.where(done.reshape(done.shape + (1,) * (new.ndim - 1)), new, old)
-
-        next_inner = jax.tree_util.tree_map(where_done, fresh, inner)
+        next_inner = select_leading(done, fresh, inner)
         metrics = {**state.metrics, **inner.metrics}
         info = {
             **state.info,

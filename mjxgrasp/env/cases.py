@@ -17,14 +17,21 @@ import csv
 import dataclasses
 import math
 import os
-from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-OBJECT_TYPES: tuple[str, ...] = ("box", "cylinder", "sphere")
-BOX, CYLINDER, SPHERE = 0, 1, 2
+from mjxgrasp import constants
+from mjxgrasp.constants import (
+    BOX,
+    CYLINDER,
+    MIN_GROUND_CLEARANCE,
+    OBJECT_TYPES,
+    PALM_WIDTH,
+    SPHERE,
+)
+from mjxgrasp.scene.objects import ObjectParams, object_height
 
 CSV_COLUMNS: tuple[str, ...] = (
     "object_type",
@@ -51,14 +58,14 @@ WRIST_COLUMNS: tuple[str, ...] = CSV_COLUMNS[3:9]
 class SamplingRanges:
     """Uniform training ranges of thesis table 4.3 and section 4.2.2 (lengths in m, angles in rad)."""
 
-    mass: tuple[float, float] = (0.1, 0.4)
-    box_side: tuple[float, float] = (0.04, 0.10)
-    height: tuple[float, float] = (0.13, 0.23)
-    cylinder_radius: tuple[float, float] = (0.03, 0.05)
-    sphere_radius: tuple[float, float] = (0.065, 0.08)
+    mass: tuple[float, float] = constants.MASS_RANGE
+    box_side: tuple[float, float] = constants.BOX_SIDE_RANGE
+    height: tuple[float, float] = constants.HEIGHT_RANGE
+    cylinder_radius: tuple[float, float] = constants.CYLINDER_RADIUS_RANGE
+    sphere_radius: tuple[float, float] = constants.SPHERE_RADIUS_RANGE
     max_translation_error: float = 0.05
     max_rotation_error: float = math.radians(10.0)
-    inertia_scale: float = 10.0
+    inertia_scale: float = constants.INERTIA_SCALE
 
 
 @jax.tree_util.register_dataclass
@@ -149,8 +156,16 @@ def sample_training_case(
     )
 
 
-PALM_HALF_WIDTH = 0.084 / 2.0
-MIN_GROUND_CLEARANCE = 0.02
+def sample_objects(
+    key: jax.Array, types, ranges: SamplingRanges = SamplingRanges()
+) -> ObjectParams:
+    """Objects of the given per-slot types (B,), drawn as the training cases draw them (the same
+    ranges, `[env.ranges]` of the config); for the physics tests and benchmarks."""
+    types = jnp.asarray(types, jnp.int32)
+    keys = jax.random.split(key, types.shape[0])
+    object_type, dims, mass = jax.vmap(lambda k, t: sample_object(k, ranges, t))(keys, types)
+    inertia_scale = jnp.full(types.shape, ranges.inertia_scale, jnp.float32)
+    return ObjectParams(type=object_type, size=dims, mass=mass, inertia_scale=inertia_scale)
 
 
 def ground_clearance(height, error_y):
@@ -158,19 +173,7 @@ def ground_clearance(height, error_y):
 
     e_y is the TCP-frame y error, which points down in the world at the ground-truth orientation.
     """
-    return 0.5 * height - error_y - PALM_HALF_WIDTH
-
-
-def object_height(object_type, dims):
-    """Height of an upright object (box z, cylinder height, sphere diameter); works on arrays."""
-    xp = jnp if isinstance(dims, jax.Array) else np
-    dims = xp.asarray(dims)
-    object_type = xp.asarray(object_type)
-    return xp.where(
-        object_type == BOX,
-        dims[..., 2],
-        xp.where(object_type == CYLINDER, dims[..., 1], 2.0 * dims[..., 0]),
-    )
+    return 0.5 * height - error_y - 0.5 * PALM_WIDTH
 
 
 # ----------------------------------------------------------------------------------------------
@@ -393,8 +396,3 @@ def to_jax(cases: GraspCase, dtype=jnp.float32) -> GraspCase:
         trans_l2_error=jnp.asarray(cases.trans_l2_error, dtype),
         rot_l2_error=jnp.asarray(cases.rot_l2_error, dtype),
     )
-
-
-def concatenate(cases: Sequence[GraspCase]) -> GraspCase:
-    """Join batches of cases along the leading axis."""
-    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *cases)

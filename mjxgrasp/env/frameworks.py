@@ -12,10 +12,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjxgrasp.constants import NUM_JOINT_INPUTS, NUM_LINKS
+
 CONTACT_FRAMEWORKS: tuple[str, ...] = ("full", "normal", "binary", "none")
 REWARD_FRAMEWORKS: tuple[str, ...] = ("epsdelta", "delta", "eps", "binary")
-NUM_LINKS = 7  # palm, proximal 1-3, distal 1-3
-NUM_JOINT_INPUTS = 7  # proximal 1-3, distal (flexure) 1-3, preshape
 FORCE_INPUTS = {"full": 3, "normal": 1, "binary": 1, "none": 0}
 
 

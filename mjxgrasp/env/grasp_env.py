@@ -2,8 +2,8 @@
 
 The env is natively batched: one env object holds `num_envs` grasps (the physics back-end's batch) and
 every array in its State has that leading axis. Its interface is brax's (`reset(key)`, `step(state,
-action)`, `observation_size`, `action_size`, `backend`), so brax's EpisodeWrapper and AutoResetWrapper run
-it (not VmapWrapper: the batch is already inside). Everything is jit-able with fixed shapes:
+action)`, `observation_size`, `action_size`, `backend`); brax's trainers run it through
+`wrap_for_brax_training` (docs/env.md, "Training with brax"). Everything is jit-able with fixed shapes:
 
 - reset: draw a case per env slot (the slot's object type is fixed by the physics back-end; sizes, masses
   and wrist errors are redrawn at every reset), teleport the open hand to a retreat waypoint, drive it in
@@ -28,17 +28,19 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp import metrics
+from mjxgrasp.constants import CTRL_DIM, MIN_GROUND_CLEARANCE, PROXIMAL_RANGE, SPHERE
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env import frameworks as fw
+from mjxgrasp.env.grasp_script import GraspScript, close_until_contact, ground_truth_pose
 from mjxgrasp.physics import check_backend, make_physics, pose_compose
-from mjxgrasp.physics.scripted import finger_touching, ground_truth_pose
 from mjxgrasp.physics.types import quat_to_mat
 from mjxgrasp.scene.mjcf import SceneConfig
-from mjxgrasp.scene.objects import ObjectParams
+from mjxgrasp.scene.objects import ObjectParams, object_height
+from mjxgrasp.tree import select_leading
 
 REFINE, LIFT, HOLD, ENDED = 0, 1, 2, 3
-# wrist translation (3), wrist rotation (3), proximal finger commands (3)
-ACTION_SIZE = 9
+# increments of the command: wrist translation (3), wrist rotation (3), proximal fingers (3)
+ACTION_SIZE = CTRL_DIM
 GRAVITY = 9.81
 
 
@@ -63,7 +65,7 @@ class EnvConfig:
     max_translation_action: float = 0.005  # m per step, wrist frame
     max_rotation_action: float = math.radians(0.5)  # rad per step, wrist frame (rpy)
     max_finger_action: float = math.radians(8.0)  # rad per step, proximal joints
-    finger_limit: float = math.pi  # proximal joint range [0, pi]
+    finger_limit: float = PROXIMAL_RANGE[1]  # the proximal joints' range is [0, pi]
     max_object_shift: float = 0.10  # early end during refine
     max_proximal_angle: float = 3.0  # early end during refine
     # reward: metrics sampled at `chunks_per_step` evenly spaced points of each policy step, the reward
@@ -161,9 +163,6 @@ METRIC_NAMES: tuple[str, ...] = (
     "failed",
 )
 
-# metrics added after runs had been checkpointed (those runs resume with them at zero)
-METRICS_ADDED_LATER: tuple[str, ...] = ("reward_holding",)
-
 _METRIC_KEYS = ("eps_force", "eps_torque", "delta_cur", "delta_task")
 
 
@@ -218,18 +217,7 @@ class GraspRefineEnv:
         step_time = 1.0 / config.control_hz
         self.substeps_per_chunk = max(1, round(step_time / config.chunks_per_step / self.dt))
         self.step_time = self.substeps_per_chunk * config.chunks_per_step * self.dt
-        self.close_substeps = max(1, round(config.close_chunk_time / self.dt))
-        chunk_time = self.close_substeps * self.dt
-        # control chunks of the initialisation: approach, hold, close until contact, settle
-        self.init_schedule = tuple(
-            max(1, round(t / chunk_time))
-            for t in (
-                config.approach_time,
-                config.approach_settle_time,
-                config.close_max_time,
-                config.settle_time,
-            )
-        )
+        self.grasp_script = GraspScript.from_env_config(config, self.dt)
 
     # brax Env properties -------------------------------------------------------------------
     @property
@@ -276,11 +264,8 @@ class GraspRefineEnv:
         if keep_given:
             trans = jnp.concatenate([cases.wrist_error[:, None, :3], trans], 1)
             rot = jnp.concatenate([cases.wrist_error[:, None, 3:], rot], 1)
-        height = case_lib.object_height(cases.object_type, cases.dims)
-        ok = (
-            case_lib.ground_clearance(height[:, None], trans[..., 1])
-            >= case_lib.MIN_GROUND_CLEARANCE
-        )
+        height = object_height(cases.object_type, cases.dims)
+        ok = case_lib.ground_clearance(height[:, None], trans[..., 1]) >= MIN_GROUND_CLEARANCE
         # fall back to zero translation error (always clears: h/2 >= 0.065 > 0.062)
         first = jnp.argmax(ok, axis=1)
         any_ok = jnp.any(ok, axis=1)
@@ -318,13 +303,6 @@ class GraspRefineEnv:
                     f"{self.types.tolist()}; build the env with types=<the cases' types>"
                 )
 
-        def where_env(mask, new, old):
-            return jax.tree_util.tree_map(
-                lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b),
-                new,
-                old,
-            )
-
         def attempt(carry):
             tries, need, data, start, case_now, key_now = carry
             key_now, key_error = jax.random.split(key_now)
@@ -335,8 +313,8 @@ class GraspRefineEnv:
                     jnp.where(redo[:, None], fresh, case_now.wrist_error)
                 )
             new_data, new_start, ok = self._initialise(case_now)
-            data = self.physics.select(need, new_data, data)
-            start = where_env(need, new_start, start)
+            data = select_leading(need, new_data, data)
+            start = select_leading(need, new_start, start)
             return tries + 1, need & ~ok, data, start, case_now, key_now
 
         data_shape, start_shape, _ = jax.eval_shape(self._initialise, case)
@@ -388,58 +366,20 @@ class GraspRefineEnv:
         )
 
     def _initialise(self, case: case_lib.GraspCase):
-        """Approach, close until contact, settle. Returns (physics state, object start, ok flag).
-
-        One `lax.scan` over fixed-length control chunks with a phase schedule, so the physics step
-        appears once in the program (MJX compiles each call site separately).
-        """
+        """Approach, close until contact, settle (grasp_script.close_until_contact). Returns
+        (physics state, object start, ok flag: not knocked over, finite)."""
         cfg = self.config
         phys = self.physics
         obj = self._object_params(case)
         target = pose_compose(
             self.ground_truth_pose(case), jnp.asarray(case.wrist_error, jnp.float32)
         )
-        retreat = jnp.concatenate(
-            [
-                jnp.broadcast_to(jnp.asarray(cfg.retreat_position), target[:, :3].shape),
-                target[:, 3:],
-            ],
-            -1,
-        )
-        data = phys.init(obj, retreat)
         spawn_pos = phys.spawn_position(obj)
-        n_approach, n_hold, n_close, n_settle = self.init_schedule
-        close_start = n_approach + n_hold
-        settle_start = close_start + n_close
-        increment = cfg.close_speed * self.close_substeps * self.dt
-
-        def chunk(carry, k):
-            data, fingers, closing = carry
-            fraction = jnp.minimum((k + 1.0) / n_approach, 1.0)
-            pose = retreat + fraction * (target - retreat)
-            touching = finger_touching(phys.sense(data))
-            in_close = (k >= close_start) & (k < settle_start)
-            closing = closing & ~(in_close & (touching | (fingers >= cfg.finger_limit)))
-            advance = in_close & closing
-            fingers = jnp.where(
-                advance, jnp.minimum(fingers + increment, cfg.finger_limit), fingers
-            )
-            squeeze = (k == settle_start) & touching
-            fingers = jnp.where(
-                squeeze, jnp.minimum(fingers + cfg.contact_squeeze, cfg.finger_limit), fingers
-            )
-            data = phys.step(data, jnp.concatenate([pose, fingers], -1), self.close_substeps)
-            return (data, fingers, closing), None
-
-        carry = (data, jnp.zeros((self.num_envs, 3)), jnp.ones((self.num_envs, 3), bool))
-        total = n_approach + n_hold + n_close + n_settle
-        (data, _, _), _ = jax.lax.scan(chunk, carry, jnp.arange(total, dtype=jnp.float32))
+        data = close_until_contact(phys, obj, target, self.grasp_script)
         readout = phys.sense(data)
         shift = jnp.linalg.norm(readout.obj_pos - spawn_pos, axis=-1)
         # a sphere may roll in its mount; only boxes and cylinders can be knocked over
-        tilt = jnp.where(
-            jnp.asarray(self.types) == case_lib.SPHERE, 0.0, _tilt_angle(readout.obj_quat)
-        )
+        tilt = jnp.where(jnp.asarray(self.types) == SPHERE, 0.0, _tilt_angle(readout.obj_quat))
         ok = (
             (shift <= cfg.reset_max_shift) & (tilt <= cfg.reset_max_turn) & _finite_readout(readout)
         )
@@ -553,10 +493,11 @@ class GraspRefineEnv:
         reward = jnp.where(active & sane, terms["total"], 0.0)
 
         obs = self._observe(readout, sane)
-        keep = lambda new, old: jnp.where(  # noqa: E731
-            active.reshape(active.shape + (1,) * (new.ndim - 1)), new, old
-        )
-        new_data = phys.select(active, data, state.data)
+
+        def keep(new, old):
+            return select_leading(active, new, old)
+
+        new_data = keep(data, state.data)
         last = {
             "eps_force": averaged["eps_force"],
             "eps_torque": averaged["eps_torque"],

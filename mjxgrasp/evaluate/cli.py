@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import time
 
@@ -14,6 +15,7 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 import jax  # noqa: E402
 
+from mjxgrasp import provenance  # noqa: E402
 from mjxgrasp.env import cases as case_lib  # noqa: E402
 from mjxgrasp.evaluate import export, plots, report, runner  # noqa: E402
 from mjxgrasp.evaluate.video import render_episodes  # noqa: E402
@@ -21,8 +23,8 @@ from mjxgrasp.physics import BACKEND_HELP, BACKENDS  # noqa: E402
 from mjxgrasp.physics.mujoco_log import mujoco_log_to  # noqa: E402
 from mjxgrasp.text import counted  # noqa: E402
 from mjxgrasp.train.checkpoint import CheckpointError  # noqa: E402
+from mjxgrasp.train.config import StudyConfig  # noqa: E402
 from mjxgrasp.train.frameworks import parse_frameworks  # noqa: E402
-from mjxgrasp.train.study import StudyConfig  # noqa: E402
 
 # the project's seeded 240-case suite (mjxgrasp.env.cases.generate_test_suite, seed 0)
 DEFAULT_CASES = os.path.normpath(
@@ -104,14 +106,15 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         parser.error("--export writes a run's actors: it needs --run RUN and --policy trained")
 
 
-def _groups(args: argparse.Namespace) -> tuple[list[runner.ModelGroup], dict]:
-    """The model groups to test and what the summary says about where they came from."""
+def _groups(args: argparse.Namespace) -> tuple[list[runner.ModelGroup], dict, StudyConfig]:
+    """The model groups to test, what the summary says about where they came from, and the
+    study config their env is built from."""
     info: dict = {"policy": args.policy}
     if args.policy != "trained":
         config = StudyConfig()
         if args.run:
             config, _ = runner.load_run(args.run)
-        return runner.baseline_groups(args.policy, args.seeds, config.env), info
+        return runner.baseline_groups(args.policy, args.seeds, config.env), info, config
     if args.run:
         config, meta = runner.load_run(args.run)
         actors = export.load_run_actors(args.run)
@@ -133,7 +136,7 @@ def _groups(args: argparse.Namespace) -> tuple[list[runner.ModelGroup], dict]:
         if missing:
             raise ValueError(f"frameworks {missing} are not in the run; it has {list(actors)}")
         actors = {f: actors[f] for f in wanted}
-    return runner.trained_groups(config, actors), info
+    return runner.trained_groups(config, actors), info, config
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -143,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     _check_args(parser, args)
     try:
         cases = case_lib.load_cases(args.cases)
-        groups, info = _groups(args)
+        groups, info, config = _groups(args)
     except (FileNotFoundError, ValueError, CheckpointError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -167,12 +170,13 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     started = time.time()
-    key = jax.random.key(0)
+    key = runner.eval_key()
+    policy = runner.named_policy(args.policy)
     with mujoco_log_to(os.path.join(out, "mujoco.log")) as mj_log:
         table = runner.evaluate_groups(
             groups,
             cases,
-            args.policy,
+            policy,
             args.physics,
             key,
             args.models_per_pass,
@@ -185,6 +189,10 @@ def main(argv: list[str] | None = None) -> int:
         episodes=len(table["framework"]),
         backend=jax.default_backend(),
         seconds=round(seconds, 1),
+        # provenance: the code, the config the envs were built from, and this command
+        config_fingerprint=config.fingerprint(),
+        **provenance.git_state(),
+        command=shlex.join(["eval.py", *argv]),
     )
     report.write_cases_csv(table, os.path.join(out, "cases.csv"))
     summary = report.summarise(table, info, MASS_BINS)
@@ -201,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
             written.append("training_curves.png")
     if args.render:
         physics = args.physics
-        paths = render_episodes(groups, cases, table, args.render, out, args.policy, physics, key)
+        paths = render_episodes(groups, cases, table, args.render, out, policy, physics, key)
         written.append(f"videos/ ({len(paths)} GIFs)")
     if args.export:
         export.export_actors(

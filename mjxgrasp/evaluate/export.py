@@ -27,8 +27,9 @@ from mjxgrasp.env.frameworks import observation_size
 from mjxgrasp.env.grasp_env import ACTION_SIZE
 from mjxgrasp.evaluate import numpy_actor
 from mjxgrasp.train.checkpoint import load_meta
+from mjxgrasp.train.config import ConfigVersionError, StudyConfig, config_from_saved
 from mjxgrasp.train.frameworks import FRAMEWORKS
-from mjxgrasp.train.study import CHECKPOINT, StudyConfig, config_from_saved, without_added_fields
+from mjxgrasp.train.study import CHECKPOINT
 
 CONFIG = "config.json"
 ACTION_RULE = "action = tanh(mean)"
@@ -359,8 +360,8 @@ def exported_study_config(actors_dir: str | os.PathLike) -> StudyConfig:
     rebuilds from this config): an export merged from runs with different env settings raises a
     ValueError naming two files and a setting they differ in, instead of evaluating some models
     under another's physics or action scales. An export without `study_config` predates that
-    entry and every setting added since (the study's FIELDS_ADDED_LATER): it is rebuilt from the
-    defaults with those settings as they were then, with a warning."""
+    entry: it is read as an empty config of version 0 (mjxgrasp.train.config.migrate), i.e. the
+    defaults with the settings added since as they were then, with a warning."""
     actors_dir = os.fspath(actors_dir)
     first: tuple[str, StudyConfig] | None = None
     undated = False
@@ -370,11 +371,11 @@ def exported_study_config(actors_dir: str | os.PathLike) -> StudyConfig:
         for name in (n for n in names if _SEED_FILE.fullmatch(n)):
             path = os.path.join(folder, name)
             meta = numpy_actor.read_model_file(path)[2]
-            if "study_config" in meta:
-                config = config_from_saved(meta["study_config"])
-            else:
-                undated = True
-                config = config_from_saved(without_added_fields(StudyConfig().to_dict()))
+            undated = undated or "study_config" not in meta
+            try:
+                config = config_from_saved(meta.get("study_config", {}))
+            except ConfigVersionError as error:
+                raise ValueError(f"{path}: {error}") from error
             if first is None:
                 first = (path, config)
                 continue

@@ -3,7 +3,8 @@
 Success is ``sustained_holding``. Every error bar and band is +/- 2 standard errors over seeds
 (models): per seed the mean over its rows, then mean and 2 * std(ddof=1) / sqrt(n_seeds) across
 seeds, as in the thesis. Figures have fixed sizes (no tight bounding box), so a PNG's pixel size is
-its figure size in inches times ``DPI``.
+its figure size in inches times ``DPI``. Each `*_figure` function returns its matplotlib Figure (to
+restyle or embed; close it when done); each `plot_*` function writes that figure as a PNG.
 """
 
 from __future__ import annotations
@@ -19,11 +20,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mjxgrasp.evaluate.stats import mass_bins  # noqa: E402
+from mjxgrasp.constants import OBJECT_TYPES  # noqa: E402
+from mjxgrasp.evaluate.stats import frameworks_in, mass_bins, mean_se2  # noqa: E402
 from mjxgrasp.train.frameworks import FRAMEWORKS  # noqa: E402
 
 DPI = 120
-OBJECT_TYPES = ("box", "cylinder", "sphere")
 CURVE_NAMES = (
     "sustained_holding",
     "episode_return",
@@ -67,21 +68,6 @@ def _check_table(table: Table, needed: tuple[str, ...]) -> int:
     return n
 
 
-def _first_appearance(values: np.ndarray) -> list[str]:
-    """Unique values of ``values`` as strings, in the order they first appear."""
-    _, first = np.unique(values, return_index=True)
-    return [str(values[i]) for i in np.sort(first)]
-
-
-def _mean_se2(per_seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and 2 standard errors over axis 0 (seeds); the SE is 0 for a single seed."""
-    n = per_seed.shape[0]
-    mean = per_seed.mean(axis=0)
-    if n < 2:
-        return mean, np.zeros_like(mean)
-    return mean, 2.0 * per_seed.std(axis=0, ddof=1) / np.sqrt(n)
-
-
 def success_by_group(table: Table, by: str) -> dict[str, dict[str, tuple[float, float]]]:
     """Success rate per framework and value of column ``by``: (mean over seeds, 2 SE over seeds).
 
@@ -103,13 +89,13 @@ def success_by_group(table: Table, by: str) -> dict[str, dict[str, tuple[float, 
     if not np.all(np.isfinite(success)):
         raise ValueError("sustained_holding must be finite (0/1)")
     result: dict[str, dict[str, tuple[float, float]]] = {}
-    for fw in _first_appearance(framework):
+    for fw in frameworks_in({"framework": framework}):
         in_fw = framework == fw
         per_group: dict[str, tuple[float, float]] = {}
         for value in np.unique(group[in_fw]):
             rows = in_fw & (group == value)
             rates = np.array([success[rows & (seed == s)].mean() for s in np.unique(seed[rows])])
-            mean, se2 = _mean_se2(rates)
+            mean, se2 = mean_se2(rates)
             per_group[str(value)] = (float(mean), float(se2))
         result[fw] = per_group
     return result
@@ -188,11 +174,10 @@ def _framework_lines(ax, stats, frameworks, keys, x, offsets, colors) -> None:
     ax.legend(fontsize=8, loc="lower left")
 
 
-def plot_success_vs_error(table: Table, path: str | os.PathLike) -> str:
+def success_vs_error_figure(table: Table) -> plt.Figure:
     """Success (%) against wrist-error case A..H, for all objects and per type (fig. 4.12, 3-6)."""
     needed = _SUCCESS_COLUMNS + ("object_type", "case_letter")
     _check_table(table, needed)
-    out = _png_path(path)
     kinds = _object_types(table)
     letters = sorted(set(np.asarray(table["case_letter"]).astype(str).tolist()))
     tick_labels = list(letters)
@@ -205,7 +190,7 @@ def plot_success_vs_error(table: Table, path: str | os.PathLike) -> str:
             f"{np.degrees(np.median(rot[column == k])):.0f} deg"
             for k in letters
         ]
-    frameworks = _first_appearance(np.asarray(table["framework"]).astype(str))
+    frameworks = frameworks_in(table)
     colors = _colors(frameworks)
     offsets = _offsets(len(frameworks), 0.3)
     x = np.arange(len(letters), dtype=np.float64)
@@ -227,13 +212,18 @@ def plot_success_vs_error(table: Table, path: str | os.PathLike) -> str:
         ax.grid(alpha=0.3)
     fig.suptitle("Test success against wrist error (+/- 2 SE over seeds)")
     fig.subplots_adjust(left=0.07, right=0.98, bottom=0.1, top=0.92, hspace=0.45, wspace=0.12)
-    return _save(fig, out)
+    return fig
 
 
-def plot_success_by_object(table: Table, path: str | os.PathLike) -> str:
+def plot_success_vs_error(table: Table, path: str | os.PathLike) -> str:
+    """Write success_vs_error_figure(table) as a PNG at `path` (folders made); returns the path."""
+    out = _png_path(path)
+    return _save(success_vs_error_figure(table), out)
+
+
+def success_by_object_figure(table: Table) -> plt.Figure:
     """Grouped bars: success (%) per object type and over all objects, per framework (fig. 4.12, 1-2)."""
     _check_table(table, _SUCCESS_COLUMNS + ("object_type",))
-    out = _png_path(path)
     _object_types(table)
     per_type = success_by_group(table, "object_type")
     everything = dict(table)
@@ -267,10 +257,16 @@ def plot_success_by_object(table: Table, path: str | os.PathLike) -> str:
     ax.legend(fontsize=8)
     ax.grid(axis="y", alpha=0.3)
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.12, top=0.9)
-    return _save(fig, out)
+    return fig
 
 
-def plot_success_vs_mass(table: Table, path: str | os.PathLike, bins: int = 5) -> str:
+def plot_success_by_object(table: Table, path: str | os.PathLike) -> str:
+    """Write success_by_object_figure(table) as a PNG at `path` (folders made); returns the path."""
+    out = _png_path(path)
+    return _save(success_by_object_figure(table), out)
+
+
+def success_vs_mass_figure(table: Table, bins: int = 5) -> plt.Figure:
     """Success (%) against object-mass bin per object type, one line per framework (fig. 4.12, 7-9).
 
     Bins have equal width over the whole table's mass range, shared by all panels.
@@ -278,13 +274,12 @@ def plot_success_vs_mass(table: Table, path: str | os.PathLike, bins: int = 5) -
     if isinstance(bins, bool) or not isinstance(bins, int | np.integer) or bins < 1:
         raise ValueError(f"bins must be a positive integer, got {bins!r}")
     _check_table(table, _SUCCESS_COLUMNS + ("object_type", "mass"))
-    out = _png_path(path)
     kinds = _object_types(table)
     index, edges = mass_bins(table["mass"], int(bins))
     centres = 0.5 * (edges[:-1] + edges[1:])
     binned = dict(table)
     binned["_mass_bin"] = index
-    frameworks = _first_appearance(np.asarray(table["framework"]).astype(str))
+    frameworks = frameworks_in(table)
     colors = _colors(frameworks)
     span = float(edges[-1] - edges[0]) or 1.0
     offsets = _offsets(len(frameworks), 0.3 * span / bins)
@@ -308,7 +303,13 @@ def plot_success_vs_mass(table: Table, path: str | os.PathLike, bins: int = 5) -
         ax.grid(alpha=0.3)
     fig.suptitle("Test success against object mass (+/- 2 SE over seeds)")
     fig.subplots_adjust(left=0.06, right=0.98, bottom=0.14, top=0.85, wspace=0.1)
-    return _save(fig, out)
+    return fig
+
+
+def plot_success_vs_mass(table: Table, path: str | os.PathLike, bins: int = 5) -> str:
+    """Write success_vs_mass_figure(table, bins) as a PNG at `path` (folders made); returns the path."""
+    out = _png_path(path)
+    return _save(success_vs_mass_figure(table, bins), out)
 
 
 def _read_log(path: pathlib.Path) -> dict[str, np.ndarray]:
@@ -370,19 +371,16 @@ def training_curves(
         entry = {"episode": np.arange(1, n + 1)}
         for name in CURVE_NAMES:
             smooth = np.stack([trailing_mean(log[name], window)[:n] for log in seeds])
-            entry[f"{name}_mean"], entry[f"{name}_se2"] = _mean_se2(smooth)
+            entry[f"{name}_mean"], entry[f"{name}_se2"] = mean_se2(smooth)
         curves[fw] = entry
     if not curves:
         raise FileNotFoundError(f"the training logs under {logs} hold no episodes")
     return curves
 
 
-def plot_training_curves(
-    run_dir: str | os.PathLike, path: str | os.PathLike, window: int = 30
-) -> str:
+def training_curves_figure(run_dir: str | os.PathLike, window: int = 30) -> plt.Figure:
     """Seven panels of training curves against episodes, mean and shaded 2 SE (fig. 4.11)."""
     curves = training_curves(run_dir, window)
-    out = _png_path(path)
     colors = _colors(list(curves))
     fig, axes = plt.subplots(2, 4, figsize=(18.0, 8.0))
     for ax, name in zip(axes.ravel(), CURVE_NAMES, strict=False):
@@ -412,4 +410,12 @@ def plot_training_curves(
     )
     fig.suptitle("Training curves")
     fig.subplots_adjust(left=0.05, right=0.98, bottom=0.08, top=0.9, hspace=0.35, wspace=0.3)
-    return _save(fig, out)
+    return fig
+
+
+def plot_training_curves(
+    run_dir: str | os.PathLike, path: str | os.PathLike, window: int = 30
+) -> str:
+    """Write training_curves_figure(run_dir, window) as a PNG at `path`; returns the path."""
+    out = _png_path(path)
+    return _save(training_curves_figure(run_dir, window), out)

@@ -17,10 +17,17 @@ from typing import Any
 
 import numpy as np
 
-from mjxgrasp.env.cases import CASE_LETTERS, OBJECT_TYPES
+from mjxgrasp.constants import OBJECT_TYPES
+from mjxgrasp.env.cases import CASE_LETTERS
 from mjxgrasp.evaluate import thesis
 from mjxgrasp.evaluate.runner import TABLE_COLUMNS
-from mjxgrasp.evaluate.stats import mass_bins, paired_t_test, seed_rates, success_rate
+from mjxgrasp.evaluate.stats import (
+    frameworks_in,
+    mass_bins,
+    paired_t_test,
+    seed_rates,
+    success_rate,
+)
 
 GROUPS = (*OBJECT_TYPES, "all")
 STRING_COLUMNS = ("framework", "object_type", "case_letter")
@@ -87,13 +94,6 @@ def success_line(held: np.ndarray, types: np.ndarray, letters: np.ndarray) -> st
 
 def _bin_labels(edges: np.ndarray) -> list[str]:
     return [f"{a:.2f}-{b:.2f} kg" for a, b in zip(edges[:-1], edges[1:], strict=True)]
-
-
-def frameworks_in(table: dict[str, np.ndarray]) -> list[str]:
-    """Framework names in order of first appearance."""
-    names = table["framework"]
-    _, first = np.unique(names, return_index=True)
-    return [str(names[i]) for i in sorted(first)]
 
 
 def summarise(

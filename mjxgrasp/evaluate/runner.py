@@ -3,10 +3,15 @@
 Each framework is one group: an env of ``num_envs = number of cases`` built with the cases' object
 types, its models' actors stacked on a leading axis. One ``jax.jit`` resets every group's env on the
 cases (once per group: the reset does not depend on the policy) and rolls out every model of every
-group with ``jax.vmap`` over the models, for the full fixed-length episode. Trained actors act
-deterministically (``tanh`` of the Gaussian mean), as the thesis's test runs; the baselines are
-``scripted`` (zero action: the environment's close-until-contact, then the scripted lift and hold,
-i.e. no refinement) and ``random`` (uniform actions in [-1, 1], one key per model).
+group with ``jax.vmap`` over the models, for the full fixed-length episode.
+
+A policy is a function ``policy(params, obs, key) -> actions`` (`PolicyFn`), or a `StatePolicy`
+that reads the env's whole state (the analyses' oracles). eval.py's named policies are
+`POLICY_FUNCTIONS`: ``trained`` (`trained_policy`: ``tanh`` of the Gaussian mean, deterministic, as
+the thesis's test runs), ``scripted`` (`zero_policy`: the zero action, i.e. the environment's
+close-until-contact, then the scripted lift and hold, no refinement) and ``random``
+(`random_policy`: uniform actions in [-1, 1], one key per model). `start_states` is the reset every
+model starts from (the analyses start from it too).
 
 The result is the *cases table*: one row per (model, case), as plain numpy columns.
 """
@@ -24,15 +29,18 @@ import numpy as np
 
 from mjxgrasp.agent.networks import actor_apply
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import ACTION_SIZE, EnvConfig, GraspRefineEnv
+from mjxgrasp.env.grasp_env import ACTION_SIZE, EnvConfig, GraspRefineEnv, State
 from mjxgrasp.train.checkpoint import CheckpointError, load_meta
+from mjxgrasp.train.config import StudyConfig, load_run_config
 from mjxgrasp.train.frameworks import FRAMEWORKS
-from mjxgrasp.train.study import CHECKPOINT, StudyConfig, load_run_config
+from mjxgrasp.train.study import CHECKPOINT
 
-POLICIES = ("trained", "scripted", "random")
-# or a function policy(actor, obs (envs, obs_size), key) -> actions (envs, 9) in [-1, 1], with
-# the group's `actors` a pytree whose leaves have the model axis first (e.g. brax's params)
-Policy = str | Callable[[Any, jax.Array, jax.Array], jax.Array]
+# policy(params, obs (envs, obs_size), key) -> actions (envs, 9) in [-1, 1]: `params` is one model's
+# slice of its group's `actors` (a pytree whose leaves have the model axis first, e.g. brax's
+# params; zeros for the baselines), `key` that model's key of the step
+PolicyFn = Callable[[Any, jax.Array, jax.Array], jax.Array]
+# eval.py's reset and policy keys come from this seed (`eval_key`)
+EVAL_SEED = 0
 # episodes side by side in one vmapped chunk: the metrics need ~52 KB of XLA temp memory per
 # episode (compiled memory_analysis of eps_f + eps_tau + delta at batch 8192: 422 MB)
 MAX_ENVS_PER_PASS = 8192
@@ -125,17 +133,76 @@ def trained_groups(
     return groups
 
 
-def policy_action(policy: Policy, actor: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
-    """The test-time action of each policy for observations (envs, obs_size)."""
-    n = obs.shape[0]
-    if callable(policy):
-        return policy(actor, obs, key)
-    if policy == "trained":
-        mean, _ = actor_apply(actor, obs)
-        return jnp.tanh(mean)
-    if policy == "random":
-        return jax.random.uniform(key, (n, ACTION_SIZE), minval=-1.0, maxval=1.0)
-    return jnp.zeros((n, ACTION_SIZE))
+def trained_policy(actor: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
+    """A trained actor's test-time action: tanh of the Gaussian mean (deterministic, key unused)."""
+    mean, _ = actor_apply(actor, obs)
+    return jnp.tanh(mean)
+
+
+def zero_policy(params: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
+    """The scripted baseline: the zero action (close-until-contact, scripted lift and hold)."""
+    return jnp.zeros((obs.shape[0], ACTION_SIZE))
+
+
+def random_policy(params: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
+    """The random baseline: uniform actions in [-1, 1] from the model's step key."""
+    return jax.random.uniform(key, (obs.shape[0], ACTION_SIZE), minval=-1.0, maxval=1.0)
+
+
+# eval.py's --policy names
+POLICY_FUNCTIONS: dict[str, PolicyFn] = {
+    "trained": trained_policy,
+    "scripted": zero_policy,
+    "random": random_policy,
+}
+POLICIES = tuple(POLICY_FUNCTIONS)
+
+
+def named_policy(name: str) -> PolicyFn:
+    """The function of one of eval.py's policy names (POLICIES)."""
+    if name not in POLICY_FUNCTIONS:
+        raise ValueError(
+            f"unknown policy {name!r}; valid: {', '.join(POLICIES)} (or pass a function "
+            "policy(params, obs, key) -> actions to the evaluator)"
+        )
+    return POLICY_FUNCTIONS[name]
+
+
+@dataclasses.dataclass(frozen=True)
+class StatePolicy:
+    """A policy that reads the env's whole State, not only the observation:
+    ``fn(params, state, key) -> actions``. For the analyses: the step counter (`info['step']`),
+    the commanded pose, the simulator's truth, what no deployable policy sees."""
+
+    fn: Callable[[Any, State, jax.Array], jax.Array]
+
+
+Policy = PolicyFn | StatePolicy
+
+
+def policy_action(policy: Policy, params: Any, state: State, key: jax.Array) -> jax.Array:
+    """The actions (envs, 9) of `policy` in `state`."""
+    if isinstance(policy, StatePolicy):
+        return policy.fn(params, state, key)
+    return policy(params, state.obs, key)
+
+
+def _check_policy(policy: Any) -> None:
+    if isinstance(policy, str):
+        raise TypeError(
+            f"policy must be a function, got the name {policy!r}: use "
+            f"runner.named_policy({policy!r}) (names: {', '.join(POLICIES)})"
+        )
+    if not (callable(policy) or isinstance(policy, StatePolicy)):
+        raise TypeError(
+            "policy must be a function policy(params, obs, key) -> actions or a StatePolicy, "
+            f"got {type(policy).__name__}"
+        )
+
+
+def eval_key() -> jax.Array:
+    """eval.py's evaluation key: its reset key and every model's policy key derive from it."""
+    return jax.random.key(EVAL_SEED)
 
 
 def split_eval_key(key: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -150,16 +217,39 @@ def model_key(key_policy: jax.Array, seed: jax.Array) -> jax.Array:
     return jax.random.fold_in(key_policy, seed)
 
 
+def case_env(
+    config: EnvConfig, cases: case_lib.GraspCase, physics: str | None = None
+) -> GraspRefineEnv:
+    """The env that holds `cases`: one slot per case, built with the cases' object types
+    (`physics` None keeps config's)."""
+    types = np.asarray(cases.object_type, np.int32)
+    config = dataclasses.replace(config, num_envs=len(types))
+    if physics is not None:
+        config = dataclasses.replace(config, physics=physics)
+    return GraspRefineEnv(config, types=types)
+
+
+def start_states(
+    env: GraspRefineEnv, cases: case_lib.GraspCase, key: jax.Array | None = None
+) -> State:
+    """The states every model starts from on `cases` (env from `case_env`) in an evaluation
+    with `key` (default `eval_key()`, eval.py's): the reset with the key's reset half. The reset
+    does not depend on the policy. Call it inside jax.jit (the reset is a while loop)."""
+    key_reset, _ = split_eval_key(eval_key() if key is None else key)
+    return env.reset_to_case(key_reset, case_lib.to_jax(cases))
+
+
 def rollout(
     env: GraspRefineEnv, policy: Policy, actor: Any, key: jax.Array, start: Any, trajectory=False
 ):
-    """One model's full-length episodes from `start`; returns (final state, return[, the
-    physics state after every step])."""
+    """One model's full-length episodes from `start`; `key` is the model's (`model_key`), split
+    into one key per step. Returns (final state, return[, the physics state after every
+    step])."""
     n = env.num_envs
 
     def body(carry, step_key):
         state, ret = carry
-        nxt = env.step(state, policy_action(policy, actor, state.obs, step_key))
+        nxt = env.step(state, policy_action(policy, actor, state, step_key))
         return (nxt, ret + nxt.reward), (nxt.data if trajectory else None)
 
     keys = jax.random.split(key, env.config.episode_length)
@@ -167,13 +257,13 @@ def rollout(
     return (final, ret, states) if trajectory else (final, ret)
 
 
-def _rollout(env: GraspRefineEnv, policy: Policy):
-    """One model's outcome columns on every case, from a shared start state."""
+def _rollout(env: GraspRefineEnv, policy: Policy, columns: tuple[str, ...]):
+    """One model's outcome `columns` on every case, from a shared start state."""
 
     def run(actor: Any, key: jax.Array, start: Any) -> dict[str, jax.Array]:
         final, ret = rollout(env, policy, actor, key, start)
         info, m = final.info, final.metrics
-        return {
+        outcome = {
             "sustained_lifting": info["sustained_lifting"].astype(jnp.float32),
             "sustained_holding": info["sustained_holding"].astype(jnp.float32),
             "failed": info["failed"].astype(jnp.float32),
@@ -186,19 +276,26 @@ def _rollout(env: GraspRefineEnv, policy: Policy):
             "episode_return": ret,
             "episode_length": info["step"].astype(jnp.float32),
         }
+        return {c: outcome[c] for c in columns}
 
     return run
 
 
-def _group_evaluator(env: GraspRefineEnv, batch: case_lib.GraspCase, policy: Policy, chunk: int):
+def _group_evaluator(
+    env: GraspRefineEnv,
+    batch: case_lib.GraspCase,
+    policy: Policy,
+    chunk: int,
+    columns: tuple[str, ...],
+):
     """jit(evaluate(key, actors, seeds) -> outcome dict, leaves (models, cases)) of one group."""
 
     @jax.jit
     def evaluate(key: jax.Array, actors: Any, seeds: jax.Array) -> dict:
-        key_reset, key_policy = split_eval_key(key)
-        start = env.reset_to_case(key_reset, batch)
+        start = start_states(env, batch, key)
+        _, key_policy = split_eval_key(key)
         keys = jax.vmap(lambda s: model_key(key_policy, s))(seeds)
-        run = _rollout(env, policy)
+        run = _rollout(env, policy, columns)
 
         def one_model(args):
             return run(args[0], args[1], start)
@@ -217,35 +314,42 @@ def make_evaluator(
     policy: Policy,
     physics: str,
     models_per_pass: int | None = None,
+    columns: tuple[str, ...] = OUTCOME_COLUMNS,
 ):
-    """One jitted ``evaluate(key) -> outcome dict`` (leaves (models, cases)) per group.
+    """One jitted ``evaluate(key, actors=None) -> outcome dict`` (leaves (models, cases)) per
+    group; `policy` is a `PolicyFn` or a `StatePolicy`.
 
     A group's models run as one vmap of up to `models_per_pass` models (default: as many as
     make ~MAX_ENVS_PER_PASS episodes); more models run as a `lax.map` over such vmapped chunks
     inside the same jit, which bounds the memory of the metric computations. One jit per group
-    (a framework) lets the caller show progress between them.
+    (a framework) lets the caller show progress between them. `actors` given to an evaluator
+    replace the group's (same shapes: no new compile), e.g. an analysis's policy parameters.
+    The outcome holds `columns` (of OUTCOME_COLUMNS) only: XLA drops the work of the others, and
+    the grasp metrics behind the rewards are about half an episode's cost.
     """
+    unknown = [c for c in columns if c not in OUTCOME_COLUMNS]
+    if unknown or not columns:
+        raise ValueError(
+            f"columns must name outcome columns, got {list(columns)}; valid: {OUTCOME_COLUMNS}"
+        )
     chunk = models_per_pass or max(1, MAX_ENVS_PER_PASS // max(1, cases.num_cases))
     if chunk < 1:
         raise ValueError(f"models_per_pass must be >= 1, got {models_per_pass}")
-    if not callable(policy) and policy not in POLICIES:
-        raise ValueError(
-            f"unknown policy {policy!r}; valid: {', '.join(POLICIES)} or a function "
-            "policy(actor, obs, key) -> actions"
-        )
+    _check_policy(policy)
     if not groups:
         raise ValueError("nothing to evaluate: no model groups")
-    types = np.asarray(cases.object_type, np.int32)
     batch = case_lib.to_jax(cases)
     evaluators = []
     for g in groups:
-        env = GraspRefineEnv(
-            dataclasses.replace(g.env_config, num_envs=len(types), physics=physics), types=types
-        )
-        evaluate = _group_evaluator(env, batch, policy, chunk)
-        actors = g.actors if g.actors is not None else jnp.zeros((len(g.seeds),))
+        env = case_env(g.env_config, cases, physics)
+        evaluate = _group_evaluator(env, batch, policy, chunk, tuple(columns))
+        default = g.actors if g.actors is not None else jnp.zeros((len(g.seeds),))
         seeds = jnp.asarray(g.seeds, jnp.uint32)
-        evaluators.append(lambda key, f=evaluate, a=actors, s=seeds: f(key, a, s))
+
+        def run(key, actors=None, f=evaluate, a=default, s=seeds):
+            return f(key, a if actors is None else actors, s)
+
+        evaluators.append(run)
     return evaluators
 
 
@@ -281,10 +385,12 @@ def evaluate_groups(
     models_per_pass: int | None = None,
     progress: bool = False,
 ) -> dict[str, np.ndarray]:
-    """Run every model of `groups` on `cases`; returns the cases table (see `cases_table`).
-    With `progress`, a bar over the models (it moves once per group: compile and run)."""
+    """Run every model of `groups` on `cases` under `policy` (a function: `POLICY_FUNCTIONS`,
+    yours, or a `StatePolicy`) from `start_states`; returns the cases table (see `cases_table`).
+    `key` defaults to `eval_key()`. With `progress`, a bar over the models (it moves once per
+    group: compile and run)."""
     evaluators = make_evaluator(groups, cases, policy, physics, models_per_pass)
-    key = jax.random.key(0) if key is None else key
+    key = eval_key() if key is None else key
     bar = None
     if progress:
         from tqdm import tqdm

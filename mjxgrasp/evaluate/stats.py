@@ -22,6 +22,24 @@ class Rate:
         return {"mean": self.mean, "se2": self.se2, "seeds": self.seeds, "trials": self.trials}
 
 
+def frameworks_in(table: dict[str, np.ndarray]) -> list[str]:
+    """Framework names of a cases table in order of first appearance."""
+    names = np.asarray(table["framework"])
+    _, first = np.unique(names, return_index=True)
+    return [str(names[i]) for i in sorted(first)]
+
+
+def mean_se2(per_seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and 2 standard errors (2 std(ddof=1) / sqrt(n)) over axis 0, the seeds. One seed has
+    no spread to estimate: its SE is NaN, not 0 (plots draw no error bar for it)."""
+    per_seed = np.asarray(per_seed, np.float64)
+    n = per_seed.shape[0]
+    mean = per_seed.mean(axis=0)
+    if n < 2:
+        return mean, np.full_like(mean, np.nan)
+    return mean, 2.0 * per_seed.std(axis=0, ddof=1) / np.sqrt(n)
+
+
 def seed_rates(success: np.ndarray, seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(seeds, per-seed mean success) over the given trials, seeds sorted."""
     seeds = np.unique(seed)
@@ -38,8 +56,8 @@ def success_rate(success: np.ndarray, seed: np.ndarray) -> Rate:
     if success.size == 0:
         return Rate(math.nan, math.nan, 0, 0)
     seeds, rates = seed_rates(success, np.asarray(seed))
-    se2 = 2.0 * float(np.std(rates, ddof=1)) / math.sqrt(len(rates)) if len(rates) > 1 else math.nan
-    return Rate(float(np.mean(rates)), se2, len(seeds), int(success.size))
+    mean, se2 = mean_se2(rates)
+    return Rate(float(mean), float(se2), len(seeds), int(success.size))
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,6 @@ actor's matmuls differently, and a marginal grasp can end the other way; such a 
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import warnings
 from typing import Any
@@ -20,8 +19,15 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import GraspRefineEnv
-from mjxgrasp.evaluate.runner import ModelGroup, model_key, rollout, split_eval_key
+from mjxgrasp.evaluate.runner import (
+    ModelGroup,
+    Policy,
+    case_env,
+    model_key,
+    rollout,
+    split_eval_key,
+    start_states,
+)
 
 
 def choose_episodes(table: dict[str, np.ndarray], per_framework: int) -> list[dict[str, Any]]:
@@ -60,17 +66,14 @@ def episode_qpos(
     cases: case_lib.GraspCase,
     case_index: int,
     seed: int,
-    policy: str,
+    policy: Policy,
     physics: str,
     key: jax.Array,
 ) -> tuple[np.ndarray, Any, bool]:
     """qpos after the reset and after every policy step (T + 1, nq) of one model on one case,
     the object it simulated (ObjectParams) and whether it held the object."""
     one = cases.take(np.array([case_index]))
-    env = GraspRefineEnv(
-        dataclasses.replace(group.env_config, num_envs=1, physics=physics),
-        types=np.asarray(one.object_type, np.int32),
-    )
+    env = case_env(group.env_config, one, physics)
     position = int(np.flatnonzero(np.asarray(group.seeds) == seed)[0])
     actor = None
     if group.actors is not None:
@@ -79,8 +82,8 @@ def episode_qpos(
 
     @jax.jit
     def run(key, actor):
-        key_reset, key_policy = split_eval_key(key)
-        start = env.reset_to_case(key_reset, batch)
+        start = start_states(env, batch, key)
+        _, key_policy = split_eval_key(key)
         final, _, states = rollout(
             env, policy, actor, model_key(key_policy, jnp.uint32(seed)), start, trajectory=True
         )
@@ -98,7 +101,7 @@ def render_episodes(
     table: dict[str, np.ndarray],
     per_framework: int,
     out_dir: str,
-    policy: str,
+    policy: Policy,
     physics: str,
     key: jax.Array,
 ) -> list[str]:

@@ -16,23 +16,20 @@ def safe_norm(x: jax.Array, axis: int = -1, keepdims: bool = False) -> jax.Array
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
 
 
-def _normalize(x: jax.Array) -> jax.Array:
-    n = safe_norm(x, keepdims=True)
-    return x / jnp.where(n > 0, n, 1.0)
-
-
 def tangent_basis(normals: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """Tangents (t1, t2) of each unit normal n, shape (C, 3) each.
+    """Tangents (t1, t2) of each unit normal n (..., 3), same shape each; the contact readout's
+    tangential force components use the same basis.
 
     ref = e_z if |n_z| < 0.9 else e_x; t1 = normalize(ref - (ref . n) n); t2 = n x t1.
     """
     dtype = normals.dtype
     ez = jnp.array([0.0, 0.0, 1.0], dtype)
     ex = jnp.array([1.0, 0.0, 0.0], dtype)
-    ref = jnp.where((jnp.abs(normals[:, 2]) < 0.9)[:, None], ez, ex)
-    t1 = _normalize(ref - jnp.sum(ref * normals, -1, keepdims=True) * normals)
-    t2 = jnp.cross(normals, t1)
-    return t1, t2
+    ref = jnp.where((jnp.abs(normals[..., 2]) < 0.9)[..., None], ez, ex)
+    t1 = ref - jnp.sum(ref * normals, -1, keepdims=True) * normals
+    # never near 0: ref is the axis farther from n (|n . ref| < 0.9 for a unit n)
+    t1 = t1 / jnp.maximum(jnp.linalg.norm(t1, axis=-1, keepdims=True), 1e-12)
+    return t1, jnp.cross(normals, t1)
 
 
 def contact_frames(normals: jax.Array) -> jax.Array:

@@ -7,14 +7,12 @@ import numpy as np
 
 from mjxgrasp.physics.base import Physics, type_schedule
 from mjxgrasp.physics.types import (
-    CTRL_DIM,
     ContactReadout,
     PhysState,
     full_ctrl,
     mat_to_rpy,
     pose_compose,
     rpy_to_mat,
-    tangent_basis,
 )
 from mjxgrasp.scene.mjcf import SceneConfig
 
@@ -66,7 +64,6 @@ def make_physics(
 __all__ = [
     "BACKENDS",
     "BACKEND_HELP",
-    "CTRL_DIM",
     "check_backend",
     "ContactReadout",
     "PhysState",
@@ -78,6 +75,5 @@ __all__ = [
     "pose_compose",
     "resolve_backend",
     "rpy_to_mat",
-    "tangent_basis",
     "type_schedule",
 ]

@@ -7,14 +7,10 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjxgrasp.physics.types import _QPOS, CTRL_DIM, ContactReadout, PhysState
-from mjxgrasp.scene.mjcf import SceneConfig, build_mjcf, sphere_rest_height
+from mjxgrasp.constants import BOX, CTRL_DIM, CYLINDER, OBJECT_Y, SPAWN_CLEARANCE, SPHERE
+from mjxgrasp.physics.types import ContactReadout, PhysState
+from mjxgrasp.scene.mjcf import QPOS_INDEX, SceneConfig, build_mjcf, sphere_rest_height
 from mjxgrasp.scene.objects import (
-    BOX,
-    CYLINDER,
-    OBJECT_Y,
-    SPAWN_CLEARANCE,
-    SPHERE,
     ObjectParams,
     geom_aabb,
     geom_rbound,
@@ -63,7 +59,7 @@ class Physics:
         }
         m = self.models[self.present[0]]
         self.nq, self.nv, self.nu = m.nq, m.nv, m.nu
-        self.qpos_index = dict(_QPOS)
+        self.qpos_index = dict(QPOS_INDEX)
         # the object's body id differs between the type models (the spheres' mount comes first)
         self.obj_body = {t: self.models[t].body("object").id for t in self.present}
         self.obj_geom = {t: self.models[t].geom("object").id for t in self.present}
@@ -114,19 +110,9 @@ class Physics:
         """Sensing of the state (computed by init/step, so free here)."""
         return state.readout
 
-    @staticmethod
-    def select(mask: jax.Array, new: PhysState, old: PhysState) -> PhysState:
-        """Per-env choice: env i from `new` where mask[i], else from `old` (e.g. for resets)."""
-
-        def pick(a, b):
-            m = jnp.reshape(mask, mask.shape + (1,) * (a.ndim - 1))
-            return jnp.where(m, a, b)
-
-        return jax.tree.map(pick, new, old)
-
     def spawn_position(self, obj: ObjectParams) -> jax.Array:
         """Object centre at spawn (B, 3)."""
-        h = object_height(obj)
+        h = object_height(obj.type, obj.size)
         z = jnp.where(
             obj.type == SPHERE, sphere_rest_height(obj.size[..., 0]), 0.5 * h + SPAWN_CLEARANCE
         )
@@ -146,7 +132,7 @@ class Physics:
             if not np.array_equal(given, self.types):
                 raise ValueError(
                     "obj.type must equal Physics.types (each env slot has a fixed object type); "
-                    "draw objects with sample_object_params(key, physics.types)"
+                    "draw objects with mjxgrasp.env.cases.sample_objects(key, physics.types)"
                 )
         # the slot schedule is authoritative under jit
         return ObjectParams(

@@ -21,9 +21,10 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from mjxgrasp.constants import NU
 from mjxgrasp.physics.base import Physics
 from mjxgrasp.physics.sensors import sensor_layout, sensor_slots
-from mjxgrasp.physics.types import NU, PhysState, aggregate_readout, full_ctrl
+from mjxgrasp.physics.types import PhysState, aggregate_readout, full_ctrl
 
 # object model fields written per simulation, and their per-env ndim in Physics.object_fields
 _EXPANDED = (

@@ -15,14 +15,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjxgrasp.scene.mjcf import NUM_LINKS, TCP_IN_SHELL
+from mjxgrasp.constants import FLEX_RATIO, NUM_LINKS, TCP_IN_SHELL
+from mjxgrasp.metrics.cones import tangent_basis
+from mjxgrasp.scene.mjcf import QPOS_INDEX
 from mjxgrasp.scene.objects import ObjectParams
-
-# actuator order of the MJCF: wrist x,y,z,roll,pitch,yaw | proximal 1-3 | flex a/b per finger |
-# preshape 1-2
-NU = 17
-CTRL_DIM = 9  # wrist target (6) + proximal targets (3)
-FLEX_RATIO = 0.2
 
 
 @jax.tree_util.register_dataclass
@@ -123,16 +119,6 @@ def full_ctrl(ctrl: jax.Array) -> jax.Array:
     return jnp.concatenate([ctrl[..., :6], prox, flex, zero], -1)
 
 
-def tangent_basis(n: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """Metrics convention: ref = e_z if |n_z| < 0.9 else e_x; t1 = unit(ref - (ref.n) n); t2 = n x t1."""
-    ez = jnp.array([0.0, 0.0, 1.0], n.dtype)
-    ex = jnp.array([1.0, 0.0, 0.0], n.dtype)
-    ref = jnp.where((jnp.abs(n[..., 2]) < 0.9)[..., None], ez, ex)
-    t1 = ref - jnp.sum(ref * n, -1, keepdims=True) * n
-    t1 = t1 / jnp.maximum(jnp.linalg.norm(t1, axis=-1, keepdims=True), 1e-12)
-    return t1, jnp.cross(n, t1)
-
-
 def aggregate_readout(
     slot_link: np.ndarray,
     active: jax.Array,
@@ -179,7 +165,7 @@ def aggregate_readout(
         [jnp.sum(force_w * normal_w, -1), jnp.sum(force_w * t1, -1), jnp.sum(force_w * t2, -1)], -1
     )
     force_c = jnp.where(has[:, None], force_c, 0.0)
-    q = _QPOS
+    q = QPOS_INDEX
     joint = jnp.stack(
         [
             qpos[q["proximal_1"]],
@@ -215,18 +201,3 @@ def aggregate_readout(
         obj_mount=obj_mount,
         time=time,
     )
-
-
-def _qpos_index() -> dict[str, int]:
-    """qpos address of each joint (same for all three object models), computed once."""
-    import mujoco
-
-    from mjxgrasp.scene.mjcf import build_mjcf
-
-    m = mujoco.MjModel.from_xml_string(build_mjcf(0, sensors=False))
-    out = {m.joint(j).name: int(m.jnt_qposadr[j]) for j in range(m.njnt)}
-    assert out["object"] == 0 and out["wrist_x"] == 7, out
-    return out
-
-
-_QPOS = _qpos_index()

@@ -1,39 +1,17 @@
-"""Scene: MJCF builder of the ReFlex hand + object + mount, and object parameters."""
+"""Scene: MJCF builder of the ReFlex hand + object + mount, and object parameters.
 
-from mjxgrasp.scene.mjcf import (
-    LINK_BODIES,
-    NUM_LINKS,
-    PALM_SURFACE_Z,
-    TCP_IN_SHELL,
-    SceneConfig,
-    build_mjcf,
-    sphere_rest_height,
-)
-from mjxgrasp.scene.objects import (
-    BOX,
-    CYLINDER,
-    SPHERE,
-    TYPE_NAMES,
-    ObjectParams,
-    make_object_params,
-    object_height,
-    sample_object_params,
-)
+The hand's and objects' numbers live in `mjxgrasp.constants`; the training sampler of objects in
+`mjxgrasp.env.cases` (it reads the config's `[env.ranges]`).
+"""
+
+from mjxgrasp.scene.mjcf import SceneConfig, build_mjcf, sphere_rest_height
+from mjxgrasp.scene.objects import ObjectParams, make_object_params, object_height
 
 __all__ = [
-    "BOX",
-    "CYLINDER",
-    "LINK_BODIES",
-    "NUM_LINKS",
-    "PALM_SURFACE_Z",
-    "SPHERE",
-    "TCP_IN_SHELL",
-    "TYPE_NAMES",
     "ObjectParams",
     "SceneConfig",
     "build_mjcf",
     "make_object_params",
     "object_height",
-    "sample_object_params",
     "sphere_rest_height",
 ]

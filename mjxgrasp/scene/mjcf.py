@@ -22,25 +22,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mjxgrasp.scene.objects import BOX, CYLINDER, SPHERE, TYPE_NAMES
-
-TCP_IN_SHELL = np.array([0.02, 0.0, 0.09228])
-PALM_SURFACE_Z = 0.084  # palm contact surface in the shell frame (SPEC 2)
-PALM_CAPSULE_R = 0.015
-FINGER_CAPSULE_R = 0.0075
-
-# link names in the order of the readout (palm, proximal 1-3, distal 1-3)
-LINK_BODIES = ("palm", "proximal_1", "proximal_2", "proximal_3", "distal_1", "distal_2", "distal_3")
-NUM_LINKS = len(LINK_BODIES)
+from mjxgrasp.constants import (
+    BOX,
+    CYLINDER,
+    FINGER_CAPSULE_R,
+    LINK_BODIES,
+    MOUNT_PLATE_HALF,
+    MOUNT_TILT,
+    MOUNT_Z0,
+    OBJECT_TYPES,
+    PALM_CAPSULE_R,
+    PALM_SURFACE_Z,
+    SPHERE,
+    TCP_IN_SHELL,
+)
 
 # collision bits: hand 1, object 2, ground/mount 4, hand housing 8
 _HAND, _OBJ, _GROUND, _HOUSING = 1, 2, 4, 8
 
 _INTEGRATOR_XML = {"implicitfast": "implicitfast", "euler": "Euler", "implicit": "implicit"}
-
-MOUNT_TILT = np.deg2rad(5.0)
-MOUNT_Z0 = 0.01  # height of the bowl's apex plane through the mount axis
-MOUNT_PLATE_HALF = (0.05, 0.025, 0.004)  # radial, tangential, thickness halves
 
 
 def sphere_rest_height(radius: np.ndarray | float) -> np.ndarray | float:
@@ -291,7 +291,7 @@ def build_mjcf(obj_type: int, config: SceneConfig | None = None, sensors: bool =
         sens = "<sensor>" + "".join(items) + "</sensor>"
 
     cone = cfg.cone
-    return f"""<mujoco model="reflex_{TYPE_NAMES[obj_type]}">
+    return f"""<mujoco model="reflex_{OBJECT_TYPES[obj_type]}">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
   <option timestep="{cfg.timestep}" cone="{cone}" solver="{cfg.solver}" iterations="{cfg.iterations}"
           ls_iterations="{cfg.ls_iterations}" noslip_iterations="{cfg.noslip_iterations}"
@@ -340,3 +340,17 @@ def build_mjcf(obj_type: int, config: SceneConfig | None = None, sensors: bool =
 def num_slots_c(body: str) -> int:
     """Contact-sensor slots per link in the C back-end (largest forces first)."""
     return 4 if body == "palm" else 3
+
+
+def _qpos_index() -> dict[str, int]:
+    """qpos address of each joint (the same in all three object models), from the MJCF."""
+    import mujoco
+
+    m = mujoco.MjModel.from_xml_string(build_mjcf(0, sensors=False))
+    out = {m.joint(j).name: int(m.jnt_qposadr[j]) for j in range(m.njnt)}
+    assert out["object"] == 0 and out["wrist_x"] == 7, out
+    return out
+
+
+# joint name -> qpos address, computed once at import
+QPOS_INDEX: dict[str, int] = _qpos_index()

@@ -1,4 +1,4 @@
-"""Object parameters: a pytree of per-env arrays, training ranges and derived rigid-body figures.
+"""Object parameters: a pytree of per-env arrays and the rigid-body figures derived from them.
 
 Sizes are full extents (SPEC 2, paper_test_cases.csv dimension_1..3):
 - box (type 0):      size = (x, y, z) full edge lengths, z is the height;
@@ -15,19 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-BOX, CYLINDER, SPHERE = 0, 1, 2
-TYPE_NAMES = ("box", "cylinder", "sphere")
-
-# SPEC 2, thesis table 4.3 (uniform ranges)
-MASS_RANGE = (0.1, 0.4)
-BOX_XY_RANGE = (0.04, 0.10)
-HEIGHT_RANGE = (0.13, 0.23)
-CYL_RADIUS_RANGE = (0.03, 0.05)
-SPHERE_RADIUS_RANGE = (0.065, 0.08)
-DEFAULT_INERTIA_SCALE = 10.0  # the public simulator's inertia_scaling_factor
-
-OBJECT_Y = 0.2  # spawn centre (0, 0.2, h/2 + 0.01) in the world
-SPAWN_CLEARANCE = 0.01
+from mjxgrasp.constants import BOX, CYLINDER, INERTIA_SCALE
 
 
 @jax.tree_util.register_dataclass
@@ -49,7 +37,7 @@ def make_object_params(
     type: jax.Array | np.ndarray | int,
     size: jax.Array | np.ndarray,
     mass: jax.Array | np.ndarray | float,
-    inertia_scale: jax.Array | np.ndarray | float = DEFAULT_INERTIA_SCALE,
+    inertia_scale: jax.Array | np.ndarray | float = INERTIA_SCALE,
 ) -> ObjectParams:
     """Build ObjectParams from array-likes, broadcasting mass/inertia_scale to the batch."""
     size = jnp.asarray(size, jnp.float32)
@@ -62,40 +50,16 @@ def make_object_params(
     return ObjectParams(type=t, size=size, mass=m, inertia_scale=s)
 
 
-def sample_object_params(
-    key: jax.Array,
-    types: jax.Array | np.ndarray,
-    inertia_scale: float = DEFAULT_INERTIA_SCALE,
-) -> ObjectParams:
-    """Draw sizes and masses uniformly from the training ranges for the given per-env types.
-
-    Works under jit; `types` is the env-slot type schedule (see Physics.types).
-    """
-    types = jnp.asarray(types, jnp.int32)
-    key_mass, key_xy, key_h, key_rc, key_rs = jax.random.split(key, 5)
-    shape = types.shape
-    mass = jax.random.uniform(key_mass, shape, minval=MASS_RANGE[0], maxval=MASS_RANGE[1])
-    xy = jax.random.uniform(key_xy, shape + (2,), minval=BOX_XY_RANGE[0], maxval=BOX_XY_RANGE[1])
-    h = jax.random.uniform(key_h, shape, minval=HEIGHT_RANGE[0], maxval=HEIGHT_RANGE[1])
-    rc = jax.random.uniform(key_rc, shape, minval=CYL_RADIUS_RANGE[0], maxval=CYL_RADIUS_RANGE[1])
-    rs = jax.random.uniform(
-        key_rs, shape, minval=SPHERE_RADIUS_RANGE[0], maxval=SPHERE_RADIUS_RANGE[1]
-    )
-    zero = jnp.zeros(shape)
-    box = jnp.stack([xy[..., 0], xy[..., 1], h], -1)
-    cyl = jnp.stack([rc, h, zero], -1)
-    sph = jnp.stack([rs, zero, zero], -1)
-    size = jnp.where(
-        (types == BOX)[..., None], box, jnp.where((types == CYLINDER)[..., None], cyl, sph)
-    )
-    return make_object_params(types, size, mass, inertia_scale)
-
-
-def object_height(obj: ObjectParams) -> jax.Array:
-    """Full height of the upright object (box z, cylinder height, sphere diameter)."""
-    s = obj.size
-    return jnp.where(
-        obj.type == BOX, s[..., 2], jnp.where(obj.type == CYLINDER, s[..., 1], 2.0 * s[..., 0])
+def object_height(object_type, size):
+    """Full height of an upright object (box z, cylinder height, sphere diameter) from its type
+    and full extents (..., 3); numpy in, numpy out; jax in, jax out."""
+    xp = jnp if isinstance(size, jax.Array) or isinstance(object_type, jax.Array) else np
+    size = xp.asarray(size)
+    object_type = xp.asarray(object_type)
+    return xp.where(
+        object_type == BOX,
+        size[..., 2],
+        xp.where(object_type == CYLINDER, size[..., 1], 2.0 * size[..., 0]),
     )
 
 

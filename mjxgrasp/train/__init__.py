@@ -5,8 +5,7 @@ from mjxgrasp.train.loop import (
     Trainer,
     TrainState,
     episode_table,
-    evaluate_policy,
     make_train,
 )
 
-__all__ = ["TrainConfig", "TrainState", "Trainer", "episode_table", "evaluate_policy", "make_train"]
+__all__ = ["TrainConfig", "TrainState", "Trainer", "episode_table", "make_train"]

@@ -9,15 +9,15 @@ import sys
 
 from mjxgrasp.physics import BACKEND_HELP, BACKENDS
 from mjxgrasp.text import counted
-from mjxgrasp.train.frameworks import FRAMEWORKS, GROUPS
-from mjxgrasp.train.study import (
+from mjxgrasp.train.config import (
     PRESETS,
     StudyConfig,
     load_config_file,
     load_run_config,
     preset,
-    run_study,
 )
+from mjxgrasp.train.frameworks import FRAMEWORKS, GROUPS
+from mjxgrasp.train.study import run_study
 
 DEFAULTS = StudyConfig()
 

@@ -34,8 +34,8 @@ import numpy as np
 
 from mjxgrasp.agent.buffer import ReplayBuffer, Transition, buffer_add, buffer_init
 from mjxgrasp.agent.losses import policy_sample
-from mjxgrasp.agent.networks import actor_apply
 from mjxgrasp.agent.sac import LearnerState, SACConfig, learner_init, update
+from mjxgrasp.tree import select_leading
 
 
 @dataclass(frozen=True)
@@ -112,16 +112,6 @@ class Trainer:
     init: Callable[[jax.Array], TrainState]
     run_chunk: Callable[[TrainState, int], tuple[TrainState, dict]]
     train: Callable[[jax.Array], tuple[TrainState, dict]]
-
-
-def _select(mask: jax.Array, a: Any, b: Any) -> Any:
-    """Per-environment where over a pytree whose leaves lead with the environment axis."""
-
-    def sel(x: jax.Array, y: jax.Array) -> jax.Array:
-        m = mask.reshape(mask.shape + (1,) * (x.ndim - mask.ndim))
-        return jnp.where(m, x, y)
-
-    return jax.tree.map(sel, a, b)
 
 
 def _failed_flag(state: Any, key: str, n: int) -> jax.Array:
@@ -214,7 +204,7 @@ def make_train(env: Any, config: TrainConfig) -> Trainer:
         can_reset = ended & (ptr < n_pool)
         slot = jnp.minimum(ptr, n_pool - 1)
         fresh = jax.tree.map(lambda x: x[jnp.arange(n_env), slot], pool)
-        env_state = _select(can_reset, fresh, nxt)
+        env_state = select_leading(can_reset, fresh, nxt)
         ptr = ptr + can_reset.astype(jnp.int32)
         waiting = waiting | (ended & ~can_reset)
         ep_ret = jnp.where(ended, 0.0, ep_ret)
@@ -225,7 +215,7 @@ def make_train(env: Any, config: TrainConfig) -> Trainer:
         key, key_pool, key_steps, key_update = jax.random.split(ts.key, 4)
         pool = reset_pool(key_pool)
         ptr = ts.waiting.astype(jnp.int32)
-        env_state = _select(ts.waiting, jax.tree.map(lambda x: x[:, 0], pool), ts.env_state)
+        env_state = select_leading(ts.waiting, jax.tree.map(lambda x: x[:, 0], pool), ts.env_state)
         carry = (
             env_state,
             ptr,
@@ -297,28 +287,3 @@ def episode_table(step_logs: dict) -> dict[str, np.ndarray]:
     for name, value in step_logs["metrics"].items():
         table[name] = pick(value)
     return table
-
-
-def evaluate_policy(
-    env: Any, actor: Any, key: jax.Array, num_episodes: int, max_steps: int
-) -> dict[str, jax.Array]:
-    """Deterministic (tanh(mean)) returns and final metrics of ``num_episodes`` fresh episodes,
-    each run until its first ``done`` or ``max_steps``."""
-    states = jax.vmap(env.reset)(jax.random.split(key, num_episodes))
-
-    def body(carry: tuple, _: None) -> tuple[tuple, None]:
-        state, ret, alive, final = carry
-        mean, _ = actor_apply(actor, state.obs)
-        nxt = jax.vmap(env.step)(state, jnp.tanh(mean))
-        ret = ret + jnp.where(alive, nxt.reward, 0.0)
-        final = jax.tree.map(
-            lambda f, m: jnp.where(alive.reshape((-1,) + (1,) * (m.ndim - 1)), m, f),
-            final,
-            nxt.metrics,
-        )
-        alive = alive & ~(nxt.done > 0)
-        return (nxt, ret, alive, final), None
-
-    init = (states, jnp.zeros((num_episodes,)), jnp.ones((num_episodes,), bool), states.metrics)
-    (_, ret, _, final), _ = jax.lax.scan(body, init, None, length=max_steps)
-    return {"episode_return": ret, **final}

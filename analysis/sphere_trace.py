@@ -6,7 +6,7 @@ the object height, each finger's squeeze (position command minus joint angle, ra
 position controller holds) and each touching link's normal and tangential force and contact
 position in the hand frame. Usage:
 
-    .venv/bin/python scripts/sphere_trace.py [--cases FILE] [--count N] [--variant NAME:k=v,...]
+    .venv/bin/python analysis/sphere_trace.py [--cases FILE] [--count N] [--variant NAME:k=v,...]
 """
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ import jax.numpy as jnp
 import numpy as np
 from sphere_physics import parse_variant
 
+from mjxgrasp.constants import SPHERE
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
 from mjxgrasp.scene.mjcf import SceneConfig
-from mjxgrasp.scene.objects import SPHERE
 
 LINKS = ("palm", "prox1", "prox2", "prox3", "dist1", "dist2", "dist3")
 HZ = 10.0

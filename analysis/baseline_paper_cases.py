@@ -3,7 +3,7 @@
 Prints the success rate (sustained holding) per object type and wrist-error case, and renders the
 final frame of the first held and the first dropped episode of each object type. Usage:
 
-    .venv/bin/python scripts/baseline_paper_cases.py CASES.csv OUT_DIR
+    .venv/bin/python analysis/baseline_paper_cases.py CASES.csv OUT_DIR
 """
 
 from __future__ import annotations
@@ -17,27 +17,26 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mjxgrasp.env import cases as case_lib  # noqa: E402
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv  # noqa: E402
+from mjxgrasp.env.grasp_env import EnvConfig  # noqa: E402
+from mjxgrasp.evaluate import runner  # noqa: E402
 
 
 def main(path: str, out: str) -> None:
     cases = case_lib.load_cases(path)
-    env = GraspRefineEnv(EnvConfig(num_envs=cases.num_cases, physics="c"), types=cases.object_type)
-    batch = case_lib.to_jax(cases)
+    env = runner.case_env(EnvConfig(physics="c"), cases)
     start = time.time()
 
     @jax.jit
     def run(key):
-        state = env.reset_to_case(key, batch)
-        zeros = jnp.zeros((env.num_envs, 9))
-        final, _ = jax.lax.scan(lambda s, _: (env.step(s, zeros), None), state, None, 27)
+        # the zero action from eval.py's start states; the final state, for the frames
+        first = runner.start_states(env, cases, key)
+        final, _ = runner.rollout(env, runner.zero_policy, None, key, first)  # key unused
         return final
 
-    final = run(jax.random.key(0))
+    final = run(runner.eval_key())
     held = np.asarray(final.info["sustained_holding"])
     print(f"{path}: {cases.num_cases} cases in {time.time() - start:.0f} s (compile included)")
     letters = case_lib.case_letter(cases.trans_l2_error)

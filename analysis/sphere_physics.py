@@ -6,7 +6,7 @@ held, lifted, and knocked over in the reset, beside the zero-error cases alone (
 --all-types also the cuboids and cylinders held). A variant is a
 name and `field=value` overrides of `SceneConfig` (scene.*) or `EnvConfig` (env.*). Usage:
 
-    .venv/bin/python scripts/sphere_physics.py [--cases FILE] [--variant NAME:k=v,k=v ...]
+    .venv/bin/python analysis/sphere_physics.py [--cases FILE] [--variant NAME:k=v,k=v ...]
 
 Without --variant the built-in list below runs (docs/RESULTS.md, "Spheres").
 """
@@ -21,10 +21,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjxgrasp.constants import SPHERE
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.env.grasp_env import ACTION_SIZE, EnvConfig
+from mjxgrasp.evaluate import runner
 from mjxgrasp.scene.mjcf import SceneConfig
-from mjxgrasp.scene.objects import SPHERE
 
 NO_SLIP_OFF = "scene.noslip_iterations=0"  # the physics before the no-slip fix
 DEFAULT_VARIANTS = (
@@ -73,6 +74,17 @@ def parse_variant(text: str) -> tuple[str, dict, dict]:
     return name, scene, env
 
 
+def open_loop_policy(action: np.ndarray | None, action_steps: int) -> runner.StatePolicy:
+    """`action` (9; None: zero) in every env for the first `action_steps` policy steps, then zero."""
+    scripted = jnp.zeros(ACTION_SIZE) if action is None else jnp.asarray(action)
+
+    def act(params, state, key):
+        early = (state.info["step"] < action_steps)[:, None]
+        return jnp.where(early, scripted, 0.0)
+
+    return runner.StatePolicy(act)
+
+
 def run_variant(
     cases: case_lib.GraspCase,
     scene: dict,
@@ -80,33 +92,21 @@ def run_variant(
     action: np.ndarray | None = None,
     action_steps: int = 0,
 ) -> dict[str, float]:
-    """Open-loop episodes on `cases` (spheres): `action` for the first `action_steps` policy
-    steps, zero after; shares held / lifted / reset-unstable."""
-    n = cases.num_cases
-    config = EnvConfig(num_envs=n, physics="c", scene=SceneConfig(**scene), **env_overrides)
-    env = GraspRefineEnv(config, types=cases.object_type)
-    batch = case_lib.to_jax(cases)
-
-    @jax.jit
-    def run():
-        state = env.reset_to_case(jax.random.key(0), batch)
-        scripted = jnp.zeros(env.action_size) if action is None else jnp.asarray(action)
-
-        def body(s, t):
-            a = jnp.where(t < action_steps, scripted, 0.0)
-            return env.step(s, jnp.broadcast_to(a, (n, env.action_size))), None
-
-        state, _ = jax.lax.scan(body, state, jnp.arange(env.config.episode_length))
-        return state.info
-
-    info = jax.device_get(run())
+    """Open-loop episodes on `cases` (spheres) from eval.py's start states: `action` for the
+    first `action_steps` policy steps, zero after; shares held / lifted / reset-unstable."""
+    config = EnvConfig(scene=SceneConfig(**scene), **env_overrides)
+    group = runner.ModelGroup("open-loop", np.arange(1), config)
+    columns = ("sustained_holding", "sustained_lifting", "reset_unstable")
+    policy = open_loop_policy(action, action_steps)
+    (evaluate,) = runner.make_evaluator([group], cases, policy, "c", columns=columns)
+    outcome = {c: np.asarray(v)[0] > 0 for c, v in evaluate(runner.eval_key()).items()}
     sphere = cases.object_type == SPHERE
     zero = sphere & (cases.trans_l2_error < 1e-9)
-    held = np.asarray(info["sustained_holding"], bool)
+    held = outcome["sustained_holding"]
     result = {
         "held": held[sphere].mean(),
-        "lifted": np.asarray(info["sustained_lifting"], bool)[sphere].mean(),
-        "reset_unstable": np.asarray(info["reset_unstable"], bool)[sphere].mean(),
+        "lifted": outcome["sustained_lifting"][sphere].mean(),
+        "reset_unstable": outcome["reset_unstable"][sphere].mean(),
         "held_zero_error": held[zero].mean() if zero.any() else float("nan"),
     }
     for t, name in enumerate(case_lib.OBJECT_TYPES):

@@ -3,19 +3,19 @@
 Everything between `<!-- tables:begin -->` and `<!-- tables:end -->` in RESULTS.md is replaced
 by tables built from the summaries (no figure is typed by hand). Usage:
 
-    .venv/bin/python scripts/results_tables.py results/cpu-study docs/RESULTS.md
-    .venv/bin/python scripts/results_tables.py results/cpu-study README.md --headline
-    .venv/bin/python scripts/results_tables.py results/cpu-study-no-slip-off docs/RESULTS.md \
+    .venv/bin/python analysis/results_tables.py results/cpu-study docs/RESULTS.md
+    .venv/bin/python analysis/results_tables.py results/cpu-study README.md --headline
+    .venv/bin/python analysis/results_tables.py results/cpu-study-no-slip-off docs/RESULTS.md \
         --baselines results/baselines-no-slip-off --block no-slip-off
-    .venv/bin/python scripts/results_tables.py results/attempts docs/RESULTS.md --attempts \
+    .venv/bin/python analysis/results_tables.py results/attempts docs/RESULTS.md --attempts \
         --reference results/cpu-study/eval-suite --block attempts
-    .venv/bin/python scripts/results_tables.py results/physics-fix docs/RESULTS.md \
+    .venv/bin/python analysis/results_tables.py results/physics-fix docs/RESULTS.md \
         --physics-fix --block physics-fix
 
 Baselines (scripted, random) come from `--baselines` (default: `baselines` beside RESULTS); with
 `--block NAME` the markers are `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->`.
 `--attempts` tabulates every `fix-NAME/` folder of eval.py output under RESULTS (the attempts of
-scripts/attempts.sh, configs/fix-NAME.toml) against the same framework in `--reference`, the
+analysis/attempts.sh, configs/fix-NAME.toml) against the same framework in `--reference`, the
 trained models paired with the reference's on the same (seed, case) trials; a reference named
 `...paper` is compared with the baselines' `scripted-paper`, any other with `scripted-suite`.
 """
@@ -200,7 +200,7 @@ def _standing(folder: str, framework: str) -> str:
 
 def _changes(name: str) -> str:
     """The settings an attempt's config file changes, as `section.key = value`; a run named
-    with scripts/attempts.sh's SUFFIX (fix-NAME-SUFFIX) reads configs/fix-NAME.toml."""
+    with analysis/attempts.sh's SUFFIX (fix-NAME-SUFFIX) reads configs/fix-NAME.toml."""
     configs = os.path.join(os.path.dirname(__file__), "..", "configs")
     parts = name.split("-")
     while parts and not os.path.isfile(os.path.join(configs, "-".join(parts) + ".toml")):
@@ -312,7 +312,7 @@ def attempts(results: str, reference: str, base: str) -> str:
 
 def physics_fix(results: str) -> str:
     """The committed models and the zero action re-run under the corrected physics (RESULTS
-    = results/physics-fix, made by scripts/physics_fix_reeval.sh) beside their committed
+    = results/physics-fix, made by analysis/physics_fix_reeval.sh) beside their committed
     evaluations (results/cpu-study*, results/baselines)."""
     root = os.path.dirname(os.path.normpath(results))
     studies = (

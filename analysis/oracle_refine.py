@@ -8,13 +8,12 @@ project's suite from eval.py's start states beside the zero action, it bounds wh
 read the error perfectly from the contacts could do with these actions (docs/RESULTS.md,
 "Attempts"). Usage:
 
-    .venv/bin/python scripts/oracle_refine.py [--config configs/fix-wrist.toml] [--cases FILE]
+    .venv/bin/python analysis/oracle_refine.py [--config configs/fix-wrist.toml] [--cases FILE]
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 
 import jax
@@ -22,13 +21,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import GraspRefineEnv
+from mjxgrasp.env.grasp_env import EnvConfig
+from mjxgrasp.env.grasp_script import ground_truth_pose
+from mjxgrasp.evaluate import runner
 from mjxgrasp.evaluate.cli import DEFAULT_CASES
 from mjxgrasp.evaluate.report import success_line
-from mjxgrasp.evaluate.runner import split_eval_key
-from mjxgrasp.physics.scripted import ground_truth_pose
 from mjxgrasp.physics.types import mat_to_rpy, rpy_to_mat
-from mjxgrasp.train.study import load_config_file, preset
+from mjxgrasp.train.config import load_config_file, preset
 
 # name -> (what it does, refine steps that open the fingers, steps between (the wrist moves then
 # unless the variant keeps it still), steps that close them, whether the wrist moves); the steps
@@ -46,15 +45,15 @@ VARIANTS = {
 }
 
 
-def error_action(env: GraspRefineEnv, state) -> jax.Array:
+def error_action(cfg: EnvConfig, state) -> jax.Array:
     """The wrist action (6) that moves the commanded pose toward the true grasp pose of the
     object where it now is, in the wrist frame, clipped to one step's action scales."""
     command = state.info["command"][:, :6]
-    truth = ground_truth_pose(env.physics.sense(state.data).obj_pos)
+    # the physics' readout of the state (what Physics.sense returns)
+    truth = ground_truth_pose(state.data.readout.obj_pos)
     rotation = rpy_to_mat(command[:, 3:])
     to_truth = jnp.einsum("bji,bj->bi", rotation, truth[:, :3] - command[:, :3])
     turn = mat_to_rpy(jnp.swapaxes(rotation, -1, -2) @ rpy_to_mat(truth[:, 3:]))
-    cfg = env.config
     return jnp.clip(
         jnp.concatenate(
             [to_truth / cfg.max_translation_action, turn / cfg.max_rotation_action], -1
@@ -62,6 +61,27 @@ def error_action(env: GraspRefineEnv, state) -> jax.Array:
         -1.0,
         1.0,
     )
+
+
+def oracle_policy(cfg: EnvConfig) -> runner.StatePolicy:
+    """The scripted refinement of a schedule, params (opening, moving, closing, wrist moves)."""
+
+    def act(schedule, state, key):
+        opening, moving, closing, wrist_moves = schedule
+        step = state.info["step"][:, None]
+        wrist = jnp.where(
+            wrist_moves & (step >= opening) & (step < opening + moving),
+            error_action(cfg, state),
+            0.0,
+        )
+        fingers = jnp.where(
+            step < opening,
+            -1.0,
+            jnp.where((step >= opening + moving) & (step < opening + moving + closing), 1.0, 0.0),
+        )
+        return jnp.concatenate([wrist, jnp.broadcast_to(fingers, wrist.shape[:1] + (3,))], -1)
+
+    return runner.StatePolicy(act)
 
 
 def main() -> None:
@@ -79,35 +99,17 @@ def main() -> None:
         study = load_config_file(args.config, study)
     cases = case_lib.load_cases(args.cases)
     types = np.asarray(cases.object_type, np.int32)
-    config = dataclasses.replace(study.env_config("epsdelta-full"), num_envs=len(types))
-    env = GraspRefineEnv(config, types=types)
     letters = case_lib.case_letter(cases.trans_l2_error)
-    key_reset, _ = split_eval_key(jax.random.key(0))  # eval.py's start states
-    start = jax.jit(env.reset_to_case)(key_reset, case_lib.to_jax(cases))
+    config = study.env_config("epsdelta-full")
 
-    @jax.jit
-    def run(schedule):
-        opening, moving, closing, wrist_moves = schedule
+    def schedule(variant):  # one model: a leading axis of 1
+        return tuple(jnp.asarray([s]) for s in VARIANTS[variant][1:])
 
-        def body(state, _):
-            step = state.info["step"][:, None]
-            wrist = jnp.where(
-                wrist_moves & (step >= opening) & (step < opening + moving),
-                error_action(env, state),
-                0.0,
-            )
-            fingers = jnp.where(
-                step < opening,
-                -1.0,
-                jnp.where(
-                    (step >= opening + moving) & (step < opening + moving + closing), 1.0, 0.0
-                ),
-            )
-            action = jnp.concatenate([wrist, jnp.broadcast_to(fingers, wrist.shape[:1] + (3,))], -1)
-            return env.step(state, action), None
-
-        final, _ = jax.lax.scan(body, start, None, length=env.config.episode_length)
-        return final.info["sustained_holding"]
+    # from eval.py's start states; one compile: the variants differ in the params only
+    group = runner.ModelGroup("oracle", np.arange(1), config, schedule(variants[0]))
+    (evaluate,) = runner.make_evaluator(
+        [group], cases, oracle_policy(config), config.physics, columns=("sustained_holding",)
+    )
 
     print(
         f"{len(types)} cases ({args.cases}); action scales {config.max_translation_action} m, "
@@ -115,11 +117,11 @@ def main() -> None:
         f"{np.degrees(config.max_finger_action):.1f} deg per step"
     )
     for variant in variants:
-        name, *schedule = VARIANTS[variant]
         began = time.time()
-        held = np.asarray(run(tuple(jnp.asarray(s) for s in schedule)))
+        held = np.asarray(evaluate(runner.eval_key(), schedule(variant))["sustained_holding"])[0]
         print(
-            f"{name}: {success_line(held, types, letters)} ({time.time() - began:.0f} s)",
+            f"{VARIANTS[variant][0]}: {success_line(held > 0, types, letters)} "
+            f"({time.time() - began:.0f} s)",
             flush=True,
         )
 

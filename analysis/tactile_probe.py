@@ -8,7 +8,7 @@ that predict the grasp's success from each framework's inputs. If the full / nor
 inputs predict no better than the 7 joint angles of "none", the start's contact data carries
 little that a policy could act on, whatever it learns (docs/RESULTS.md, "Attempts"). Usage:
 
-    .venv/bin/python scripts/tactile_probe.py [--objects-per-type 100] [--seed 1] [--folds 5]
+    .venv/bin/python analysis/tactile_probe.py [--objects-per-type 100] [--seed 1] [--folds 5]
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import scipy.stats
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env import frameworks as fw
 from mjxgrasp.env.grasp_env import GraspRefineEnv
-from mjxgrasp.train.study import preset
+from mjxgrasp.train.config import preset
 
 _PUBLIC_FORCE = fw.ObservationBounds().force
 # the public code's force scale, and configs/fix-forces.toml's

@@ -4,7 +4,7 @@ For each framework of an eval.py output: the (seed, case) trials it holds and th
 drops ("won") and the reverse ("lost"), and the success per wrist-error case letter beside the
 zero action's (docs/RESULTS.md, "Where the goals are missed"). Usage:
 
-    .venv/bin/python scripts/versus_scripted.py RESULTS/eval-suite BASELINES/scripted-suite
+    .venv/bin/python analysis/versus_scripted.py RESULTS/eval-suite BASELINES/scripted-suite
 """
 
 from __future__ import annotations

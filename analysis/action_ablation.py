@@ -5,26 +5,22 @@ start states as eval.py, with the policy's action kept or zeroed per part (wrist
 per stage (refine / lift and hold). The full policy reproduces eval.py's success; "zero" is the
 scripted baseline (docs/RESULTS.md, "Where the goals are missed"). Usage:
 
-    .venv/bin/python scripts/action_ablation.py results/cpu-study/eval-suite/actors \
+    .venv/bin/python analysis/action_ablation.py results/cpu-study/eval-suite/actors \
         [--frameworks epsdelta-full,eps-full|all] [--variants policy,fingers,...] [--cases FILE]
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import GraspRefineEnv
-from mjxgrasp.evaluate import export
+from mjxgrasp.evaluate import export, runner
 from mjxgrasp.evaluate.cli import DEFAULT_CASES
 from mjxgrasp.evaluate.report import success_line
-from mjxgrasp.evaluate.runner import policy_action, split_eval_key
 from mjxgrasp.train.frameworks import parse_frameworks
 
 WRIST = np.r_[np.ones(6), np.zeros(3)]
@@ -65,39 +61,42 @@ def main() -> None:
         ablate(framework, seeds, params, study.env_config(framework), cases, variants, args.cases)
 
 
+def masked_policy(refine_steps: int) -> runner.StatePolicy:
+    """The trained policy, its action times the model's mask of the stage: params are
+    (actor, (refine mask, lift-and-hold mask))."""
+
+    def act(params, state, key):
+        actor, (refine_mask, later_mask) = params
+        action = runner.trained_policy(actor, state.obs, key)
+        refining = (state.info["step"] < refine_steps)[:, None]
+        return action * jnp.where(refining, refine_mask, later_mask)
+
+    return runner.StatePolicy(act)
+
+
 def ablate(framework, seeds, params, config, cases, variants, cases_path) -> None:
     """Print the success of one framework's models under each variant."""
     types = np.asarray(cases.object_type, np.int32)
-    env = GraspRefineEnv(dataclasses.replace(config, num_envs=len(types)), types=types)
     letters = case_lib.case_letter(cases.trans_l2_error)
 
-    key_reset, key_policy = split_eval_key(jax.random.key(0))  # eval.py's start states
-    # the reset does not depend on the policy: once for every variant
-    start = jax.jit(env.reset_to_case)(key_reset, case_lib.to_jax(cases))
+    def with_masks(variant):  # the masks given to every model
+        masks = VARIANTS[variant][1:]
+        return params, tuple(jnp.tile(jnp.asarray(m, jnp.float32), (len(seeds), 1)) for m in masks)
 
-    @jax.jit
-    def run(params, masks):
-        refine_mask, later_mask = masks
-
-        def one_model(actor):
-            def body(state, _):
-                action = policy_action("trained", actor, state.obs, key_policy)
-                refining = (state.info["step"] < env.config.refine_steps)[:, None]
-                action = action * jnp.where(refining, refine_mask, later_mask)
-                return env.step(state, action), None
-
-            final, _ = jax.lax.scan(body, start, None, length=env.config.episode_length)
-            return final.info["sustained_holding"]
-
-        return jax.vmap(one_model)(params)
+    # from eval.py's start states; one compile: the variants differ in the models' params only
+    group = runner.ModelGroup(framework, seeds, config, with_masks(variants[0]))
+    policy = masked_policy(config.refine_steps)
+    (evaluate,) = runner.make_evaluator(
+        [group], cases, policy, config.physics, columns=("sustained_holding",)
+    )
 
     print(f"{framework}, {len(seeds)} seeds, {len(types)} cases ({cases_path})")
     for variant in variants:
-        name, *masks = VARIANTS[variant]
         began = time.time()
-        held = np.asarray(run(params, tuple(jnp.asarray(m, jnp.float32) for m in masks)))
+        held = np.asarray(evaluate(runner.eval_key(), with_masks(variant))["sustained_holding"])
         print(
-            f"{name}: {success_line(held, types, letters)} ({time.time() - began:.0f} s)",
+            f"{VARIANTS[variant][0]}: {success_line(held > 0, types, letters)} "
+            f"({time.time() - began:.0f} s)",
             flush=True,
         )
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Train and evaluate attempts at the learning gap, one after another (docs/RESULTS.md, "Attempts"):
-#   bash scripts/attempts.sh tau holding ...    # configs/fix-NAME.toml for each NAME
+#   bash analysis/attempts.sh tau holding ...    # configs/fix-NAME.toml for each NAME
 # Each: epsdelta-full x 4 seeds x 25,000 steps (runs/fix-NAME, resumable), then eval.py on the
 # project's suite with exported actors (results/attempts/fix-NAME). FRAMEWORKS and SEEDS override
 # the models; SUFFIX names a second run of one attempt (runs/fix-NAME-SUFFIX, results likewise).

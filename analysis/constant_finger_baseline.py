@@ -4,7 +4,7 @@ Every policy step commands the same finger action (fraction of the 8 deg per ste
 zero-action / scripted baseline) and no wrist motion. Shows whether squeezing harder rescues a
 grasp (docs/RESULTS.md, sphere analysis). Usage:
 
-    .venv/bin/python scripts/constant_finger_baseline.py [CASES.csv] [ACTION ...]
+    .venv/bin/python analysis/constant_finger_baseline.py [CASES.csv] [ACTION ...]
 """
 
 from __future__ import annotations
@@ -12,32 +12,31 @@ from __future__ import annotations
 import sys
 import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.env.grasp_env import ACTION_SIZE, EnvConfig
+from mjxgrasp.evaluate import runner
+
+
+def finger_policy(value, obs, key):
+    """The same finger action `value` (the model's params) every step, no wrist motion."""
+    return jnp.zeros((obs.shape[0], ACTION_SIZE)).at[:, 6:9].set(value)
 
 
 def main(path: str, actions: list[float]) -> None:
     cases = case_lib.load_cases(path)
-    n = cases.num_cases
-    env = GraspRefineEnv(EnvConfig(num_envs=n, physics="c"), types=cases.object_type)
-    batch = case_lib.to_jax(cases)
-
-    @jax.jit
-    def run(finger_action):
-        state = env.reset_to_case(jax.random.key(0), batch)
-        action = jnp.zeros((n, env.action_size)).at[:, 6:9].set(finger_action)
-        state, _ = jax.lax.scan(
-            lambda s, _: (env.step(s, action), None), state, None, env.config.episode_length
-        )
-        return state.info["sustained_holding"]
+    # one model whose params are the finger action: one compile for every value
+    group = runner.ModelGroup("constant-finger", np.arange(1), EnvConfig(), jnp.zeros(1))
+    (evaluate,) = runner.make_evaluator(
+        [group], cases, finger_policy, "c", columns=("sustained_holding",)
+    )
 
     for value in actions:
         start = time.time()
-        held = np.asarray(run(value))
+        outcome = evaluate(runner.eval_key(), jnp.asarray([value], jnp.float32))
+        held = np.asarray(outcome["sustained_holding"])[0] > 0
         rates = "  ".join(
             f"{name} {100 * held[cases.object_type == t].mean():.1f}%"
             for t, name in enumerate(case_lib.OBJECT_TYPES)

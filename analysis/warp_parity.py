@@ -7,14 +7,14 @@ Two checks, printed one line each (issue 14's parity):
    type, and per case whether `warp` (and `mjx`) gives the same outcome as `c`. Goal: within
    3 points of `c` per type, the same outcome on >= 95 % of cases.
 2. The summed contact force on held cuboids (the env's `contact_force_sum`: the sum over links of
-   |force the link applies|): scripted grasps (physics.scripted) of the same random cuboids on
+   |force the link applies|): scripted grasps (env/grasp_script.py) of the same random cuboids on
    `c` and `warp`, at the end of the hold, per grasp against `c` (goal: within 5 %); beside it
    the net force |sum of the links' forces| against m g (static balance), and the same sum at the
    end of the zero-action episodes on the suite's cuboids that both back-ends hold.
 
 Usage:
-    .venv/bin/python scripts/warp_parity.py                         # suite, c + warp + mjx
-    .venv/bin/python scripts/warp_parity.py --cases FILE --backends c warp --out DIR
+    .venv/bin/python analysis/warp_parity.py                         # suite, c + warp + mjx
+    .venv/bin/python analysis/warp_parity.py --cases FILE --backends c warp --out DIR
 
 `--out DIR` keeps each back-end's cases table (DIR/BACKEND/cases.csv, eval.py's format).
 """
@@ -28,21 +28,21 @@ import time
 import jax
 import numpy as np
 
+from mjxgrasp.constants import OBJECT_TYPES
 from mjxgrasp.env import cases as case_lib
+from mjxgrasp.env.cases import sample_objects
+from mjxgrasp.env.grasp_script import object_ground_truth, scripted_grasp
 from mjxgrasp.evaluate import report, runner
 from mjxgrasp.physics import make_physics
-from mjxgrasp.physics.scripted import object_ground_truth, scripted_grasp
-from mjxgrasp.scene import sample_object_params
 
 DEFAULT_CASES = os.path.join(os.path.dirname(__file__), "..", "configs", "test_suite.csv")
-TYPE_NAMES = ("box", "cylinder", "sphere")
 
 
 def zero_action_table(cases: case_lib.GraspCase, physics: str) -> tuple[dict, float]:
     """eval.py's scripted baseline on `cases` with one back-end; (cases table, seconds)."""
     started = time.time()
     groups = runner.baseline_groups("scripted", 1)
-    table = runner.evaluate_groups(groups, cases, "scripted", physics, jax.random.key(0))
+    table = runner.evaluate_groups(groups, cases, runner.zero_policy, physics, runner.eval_key())
     return table, time.time() - started
 
 
@@ -55,12 +55,12 @@ def zero_action_line(name: str, table: dict, seconds: float, reference: dict | N
     types = table["object_type"]
     ok = held(table)
     parts = [f"zero_action physics={name}"]
-    for label in TYPE_NAMES:
+    for label in OBJECT_TYPES:
         parts.append(f"{label}={100 * ok[types == label].mean():.1f}%")
     parts.append(f"all={100 * ok.mean():.1f}%")
     if reference is not None:
         ref = held(reference)
-        gaps = [100 * (ok[types == t].mean() - ref[types == t].mean()) for t in TYPE_NAMES]
+        gaps = [100 * (ok[types == t].mean() - ref[types == t].mean()) for t in OBJECT_TYPES]
         same = (ok == ref).mean()
         parts.append("gap_vs_c=" + "/".join(f"{g:+.1f}" for g in gaps))
         parts.append(f"same_outcome={100 * same:.1f}%")
@@ -73,7 +73,7 @@ def zero_action_line(name: str, table: dict, seconds: float, reference: dict | N
 def held_cuboid_forces(physics: str, n: int, seed: int) -> dict[str, np.ndarray]:
     """Scripted grasps of `n` random cuboids: held flags, summed and net contact force, m g."""
     ph = make_physics(None, n, physics, types=np.zeros(n, np.int32))
-    obj = sample_object_params(jax.random.PRNGKey(seed), ph.types)
+    obj = sample_objects(jax.random.PRNGKey(seed), ph.types)
     state, trace = jax.jit(lambda o, g: scripted_grasp(ph, o, g))(obj, object_ground_truth(ph, obj))
     force = np.asarray(ph.sense(state).force_world)  # (n, links, 3)
     return {

@@ -1,0 +1,185 @@
+"""The grasp script: the env's one "close until contact" routine, and its scripted lift and hold.
+
+`close_until_contact` is the env's initialisation (thesis 4.2.1): the open hand drives in from
+the retreat waypoint to the (erroneous) wrist pose, waits, closes each finger until it touches
+the object or reaches its limit, squeezes the touching fingers and settles. `scripted_grasp`
+runs it and then what the env's zero action does: the scripted lift and the hold. The physics
+tests and benchmarks run the same routine with the env's settings (`EnvConfig`), so they test
+and time what the env runs. Pure JAX on the Physics interface: one jitted function runs it on
+every back-end.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING
+
+import jax
+import jax.numpy as jnp
+
+from mjxgrasp.constants import GT_OFFSET, GT_ORIENTATION
+from mjxgrasp.physics import Physics, PhysState
+from mjxgrasp.physics.types import ContactReadout
+from mjxgrasp.scene.objects import ObjectParams
+
+if TYPE_CHECKING:
+    from mjxgrasp.env.grasp_env import EnvConfig
+
+
+def ground_truth_pose(obj_pos: jax.Array) -> jax.Array:
+    """Ground-truth TCP pose (..., 6) of objects centred at `obj_pos` (..., 3): 5 cm in front
+    of the centre, palm facing +y (constants.GT_OFFSET, GT_ORIENTATION)."""
+    rpy = jnp.broadcast_to(jnp.asarray(GT_ORIENTATION, jnp.float32), obj_pos.shape[:-1] + (3,))
+    return jnp.concatenate([obj_pos + jnp.asarray(GT_OFFSET, jnp.float32), rpy], -1)
+
+
+def finger_touching(readout: ContactReadout) -> jax.Array:
+    """(B, 3) whether finger i's proximal or distal link touches the object."""
+    return readout.in_contact[:, 1:4] | readout.in_contact[:, 4:7]
+
+
+def retreat_pose(target: jax.Array, retreat_position) -> jax.Array:
+    """The open hand's start: at the retreat waypoint (world), already at the target's rpy."""
+    position = jnp.broadcast_to(jnp.asarray(retreat_position), target[..., :3].shape)
+    return jnp.concatenate([position, target[..., 3:]], -1)
+
+
+@dataclasses.dataclass(frozen=True)
+class GraspScript:
+    """The initialisation's schedule in control chunks of `substeps` physics steps each."""
+
+    approach: int  # chunks from the retreat to the target, linear in position
+    hold: int  # at the target, fingers open
+    close: int  # close until contact
+    settle: int  # after the squeeze
+    substeps: int
+    close_increment: float  # rad per chunk of a closing finger's target
+    finger_limit: float
+    squeeze: float  # added once to a touching finger's target when the close ends
+    retreat_position: tuple[float, float, float]
+
+    @classmethod
+    def from_env_config(cls, config: EnvConfig, dt: float) -> GraspScript:
+        """The schedule of `config`'s initialisation stage on a physics timestep `dt`."""
+        substeps = max(1, round(config.close_chunk_time / dt))
+        chunk_time = substeps * dt
+        approach, hold, close, settle = (
+            max(1, round(t / chunk_time))
+            for t in (
+                config.approach_time,
+                config.approach_settle_time,
+                config.close_max_time,
+                config.settle_time,
+            )
+        )
+        return cls(
+            approach=approach,
+            hold=hold,
+            close=close,
+            settle=settle,
+            substeps=substeps,
+            close_increment=config.close_speed * substeps * dt,
+            finger_limit=config.finger_limit,
+            squeeze=config.contact_squeeze,
+            retreat_position=tuple(config.retreat_position),
+        )
+
+    @property
+    def total(self) -> int:
+        return self.approach + self.hold + self.close + self.settle
+
+
+def close_until_contact(
+    physics: Physics,
+    obj: ObjectParams,
+    target: jax.Array,
+    script: GraspScript,
+    close: bool = True,
+) -> PhysState:
+    """The env's initialisation from the retreat to the wrist pose `target` (B, 6); with
+    `close=False` the fingers stay open. One `lax.scan` over the chunks with a phase schedule,
+    so the physics step appears once in the program (MJX compiles each call site separately)."""
+    retreat = retreat_pose(target, script.retreat_position)
+    data = physics.init(obj, retreat)
+    close_start = script.approach + script.hold
+    settle_start = close_start + script.close
+    b = physics.batch_size
+
+    def chunk(carry, k):
+        data, fingers, closing = carry
+        fraction = jnp.minimum((k + 1.0) / script.approach, 1.0)
+        pose = retreat + fraction * (target - retreat)
+        touching = finger_touching(physics.sense(data))
+        in_close = close & (k >= close_start) & (k < settle_start)
+        closing = closing & ~(in_close & (touching | (fingers >= script.finger_limit)))
+        advance = in_close & closing
+        fingers = jnp.where(
+            advance, jnp.minimum(fingers + script.close_increment, script.finger_limit), fingers
+        )
+        squeeze = close & (k == settle_start) & touching
+        fingers = jnp.where(
+            squeeze, jnp.minimum(fingers + script.squeeze, script.finger_limit), fingers
+        )
+        data = physics.step(data, jnp.concatenate([pose, fingers], -1), script.substeps)
+        return (data, fingers, closing), None
+
+    carry = (data, jnp.zeros((b, 3)), jnp.ones((b, 3), bool))
+    (data, _, _), _ = jax.lax.scan(chunk, carry, jnp.arange(script.total, dtype=jnp.float32))
+    return data
+
+
+def scripted_grasp(
+    physics: Physics,
+    obj: ObjectParams,
+    target: jax.Array,
+    config: EnvConfig | None = None,
+    close: bool = True,
+) -> tuple[PhysState, dict[str, jax.Array]]:
+    """`close_until_contact`, then the env's scripted lift and hold under a constant finger
+    command (the zero action's episode, without the metrics); jit it with `physics` static.
+
+    Returns the final state and a trace per lift/hold chunk (obj_z, obj_ground, obj_mount,
+    fingers, normal_force; (B, chunks) each), plus z0 (the object's height after the grasp)
+    and "held": the env's success test at the end (off ground and mount, raised more than
+    `config.lift_success_height`).
+    """
+    if config is None:
+        from mjxgrasp.env.grasp_env import EnvConfig
+
+        config = EnvConfig()
+    dt = physics.dt
+    script = GraspScript.from_env_config(config, dt)
+    step_substeps = max(1, round(1.0 / config.control_hz / config.chunks_per_step / dt))
+    data = close_until_contact(physics, obj, target, script, close)
+    z0 = physics.sense(data).obj_pos[:, 2]
+    command = data.ctrl
+    lift_per_step = config.lift_height / config.lift_steps
+    n = config.chunks_per_step
+    steps = config.lift_steps + config.hold_steps
+
+    def chunk(data, index):
+        step, k = index // n, index % n
+        raised = jnp.minimum(step + (k + 1.0) / n, config.lift_steps) * lift_per_step
+        data = physics.step(data, command.at[:, 2].add(raised), step_substeps)
+        r = physics.sense(data)
+        out = {
+            "obj_z": r.obj_pos[:, 2],
+            "obj_ground": r.obj_ground,
+            "obj_mount": r.obj_mount,
+            "fingers": r.joint_pos[:, :3],
+            "normal_force": jnp.sum(r.force_contact[..., 0], -1),
+        }
+        return data, out
+
+    data, trace = jax.lax.scan(chunk, data, jnp.arange(steps * n))
+    r = physics.sense(data)
+    held = ~r.obj_ground & ~r.obj_mount & (r.obj_pos[:, 2] - z0 > config.lift_success_height)
+    trace = {k: jnp.swapaxes(v, 0, 1) for k, v in trace.items()}
+    trace["held"] = held
+    trace["z0"] = z0
+    return data, trace
+
+
+def object_ground_truth(physics: Physics, obj: ObjectParams) -> jax.Array:
+    """Ground-truth TCP poses (B, 6) of objects at their spawn position."""
+    return ground_truth_pose(physics.spawn_position(obj))
