@@ -37,8 +37,8 @@ def test_mjx_batched_steps_do_not_hang_and_hold(mjx_grasps):
     types = mjx_grasps["physics"].types
     # the env's grasp script drops 2 of these cuboids at zero error even with the no-slip
     # solver (tests/test_physics_c.py; issue 19) and one more without it; without it the
-    # spheres creep out of its grip too (docs/RESULTS.md, "Spheres"): 5 of 10 held here, as the
-    # C back-end under the same physics (test_backends_agree_on_grasp_outcomes)
+    # spheres creep out of its grip too (docs/RESULTS.md, "Spheres"): 5 of 10 held here; the C
+    # back-end under the same physics agrees on >= 28 of 30 (test_backends_agree_on_...)
     assert held[types == 0].sum() >= 7
     assert held[types == 1].sum() >= 9
     assert held[types == 2].sum() >= 5
