@@ -12,7 +12,6 @@ scripted baseline (docs/RESULTS.md, "Where the goals are missed"). Usage:
 from __future__ import annotations
 
 import argparse
-import time
 
 import jax.numpy as jnp
 import numpy as np
@@ -20,7 +19,7 @@ import numpy as np
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.evaluate import export, runner
 from mjxgrasp.evaluate.cli import DEFAULT_CASES
-from mjxgrasp.evaluate.report import success_line
+from mjxgrasp.evaluate.report import print_variant_lines
 from mjxgrasp.train.frameworks import parse_frameworks
 
 WRIST = np.r_[np.ones(6), np.zeros(3)]
@@ -91,14 +90,9 @@ def ablate(framework, seeds, params, config, cases, variants, cases_path) -> Non
     )
 
     print(f"{framework}, {len(seeds)} seeds, {len(types)} cases ({cases_path})")
-    for variant in variants:
-        began = time.time()
-        held = np.asarray(evaluate(runner.eval_key(), with_masks(variant))["sustained_holding"])
-        print(
-            f"{VARIANTS[variant][0]}: {success_line(held > 0, types, letters)} "
-            f"({time.time() - began:.0f} s)",
-            flush=True,
-        )
+    print_variant_lines(
+        evaluate, [(VARIANTS[v][0], with_masks(v)) for v in variants], types, letters
+    )
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ read the error perfectly from the contacts could do with these actions (docs/RES
 from __future__ import annotations
 
 import argparse
-import time
 
 import jax
 import jax.numpy as jnp
@@ -25,7 +24,7 @@ from mjxgrasp.env.grasp_env import EnvConfig
 from mjxgrasp.env.grasp_script import ground_truth_pose
 from mjxgrasp.evaluate import runner
 from mjxgrasp.evaluate.cli import DEFAULT_CASES
-from mjxgrasp.evaluate.report import success_line
+from mjxgrasp.evaluate.report import print_variant_lines
 from mjxgrasp.physics.types import mat_to_rpy, rpy_to_mat
 from mjxgrasp.train.config import load_config_file, preset
 
@@ -116,14 +115,7 @@ def main() -> None:
         f"{np.degrees(config.max_rotation_action):.2f} deg, fingers "
         f"{np.degrees(config.max_finger_action):.1f} deg per step"
     )
-    for variant in variants:
-        began = time.time()
-        held = np.asarray(evaluate(runner.eval_key(), schedule(variant))["sustained_holding"])[0]
-        print(
-            f"{VARIANTS[variant][0]}: {success_line(held > 0, types, letters)} "
-            f"({time.time() - began:.0f} s)",
-            flush=True,
-        )
+    print_variant_lines(evaluate, [(VARIANTS[v][0], schedule(v)) for v in variants], types, letters)
 
 
 if __name__ == "__main__":

@@ -34,7 +34,12 @@ from mujoco import rollout
 from mjxgrasp.constants import OBJECT_TYPES
 from mjxgrasp.env.cases import sample_objects
 from mjxgrasp.env.grasp_env import EnvConfig
-from mjxgrasp.env.grasp_script import GraspScript, object_ground_truth, scripted_grasp
+from mjxgrasp.env.grasp_script import (
+    GraspScript,
+    object_ground_truth,
+    scripted_grasp,
+    step_chunk_substeps,
+)
 from mjxgrasp.physics import make_physics
 from mjxgrasp.scene import SceneConfig, build_mjcf
 
@@ -162,7 +167,7 @@ def sweep(dts: list[float], cones: list[str], solver: str = "Newton") -> None:
             # the trace has a sample per chunk of the lift and hold; the hold phase is the last
             # hold_steps policy steps: skip its first 0.5 s
             chunk_time = 1.0 / env.control_hz / env.chunks_per_step
-            step_substeps = max(1, round(chunk_time / dt))
+            step_substeps = step_chunk_substeps(env, dt)
             nh = env.hold_steps * env.chunks_per_step
             f = tr["normal_force"][:, -nh + round(0.5 / chunk_time) :]
             diff_std = np.std(np.diff(f, axis=1), axis=1) / np.sqrt(2.0)

@@ -31,7 +31,12 @@ from mjxgrasp import metrics
 from mjxgrasp.constants import CTRL_DIM, MIN_GROUND_CLEARANCE, PROXIMAL_RANGE, SPHERE
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env import frameworks as fw
-from mjxgrasp.env.grasp_script import GraspScript, close_until_contact, ground_truth_pose
+from mjxgrasp.env.grasp_script import (
+    GraspScript,
+    close_until_contact,
+    ground_truth_pose,
+    step_chunk_substeps,
+)
 from mjxgrasp.physics import check_backend, make_physics, pose_compose
 from mjxgrasp.physics.types import quat_to_mat
 from mjxgrasp.scene.mjcf import SceneConfig
@@ -214,8 +219,7 @@ class GraspRefineEnv:
         self.types = self.physics.types
         self.num_envs = config.num_envs
         self.dt = self.physics.dt
-        step_time = 1.0 / config.control_hz
-        self.substeps_per_chunk = max(1, round(step_time / config.chunks_per_step / self.dt))
+        self.substeps_per_chunk = step_chunk_substeps(config, self.dt)
         self.step_time = self.substeps_per_chunk * config.chunks_per_step * self.dt
         self.grasp_script = GraspScript.from_env_config(config, self.dt)
 

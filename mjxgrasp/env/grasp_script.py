@@ -44,6 +44,12 @@ def retreat_pose(target: jax.Array, retreat_position) -> jax.Array:
     return jnp.concatenate([position, target[..., 3:]], -1)
 
 
+def step_chunk_substeps(config: EnvConfig, dt: float) -> int:
+    """Physics steps per chunk of a policy step (a step is `config.chunks_per_step` chunks, the
+    reward's sample points) on a timestep `dt`."""
+    return max(1, round(1.0 / config.control_hz / config.chunks_per_step / dt))
+
+
 @dataclasses.dataclass(frozen=True)
 class GraspScript:
     """The initialisation's schedule in control chunks of `substeps` physics steps each."""
@@ -149,7 +155,7 @@ def scripted_grasp(
         config = EnvConfig()
     dt = physics.dt
     script = GraspScript.from_env_config(config, dt)
-    step_substeps = max(1, round(1.0 / config.control_hz / config.chunks_per_step / dt))
+    step_substeps = step_chunk_substeps(config, dt)
     data = close_until_contact(physics, obj, target, script, close)
     z0 = physics.sense(data).obj_pos[:, 2]
     command = data.ctrl

@@ -13,6 +13,7 @@ import csv
 import json
 import math
 import os
+import time
 from typing import Any
 
 import numpy as np
@@ -20,7 +21,7 @@ import numpy as np
 from mjxgrasp.constants import OBJECT_TYPES
 from mjxgrasp.env.cases import CASE_LETTERS
 from mjxgrasp.evaluate import thesis
-from mjxgrasp.evaluate.runner import TABLE_COLUMNS
+from mjxgrasp.evaluate.runner import TABLE_COLUMNS, eval_key
 from mjxgrasp.evaluate.stats import (
     frameworks_in,
     mass_bins,
@@ -90,6 +91,19 @@ def success_line(held: np.ndarray, types: np.ndarray, letters: np.ndarray) -> st
         if (letters == letter).any()
     )
     return f"{100 * held.mean():.1f} % (box / cyl / sphere {per_type}); by case {per_letter}"
+
+
+def print_variant_lines(evaluate, variants, types: np.ndarray, letters: np.ndarray) -> None:
+    """For the analysis scripts: run `evaluate(eval_key, params)` (one of make_evaluator's, with
+    a sustained_holding column) for each (label, params) of `variants` and print its
+    `success_line` and seconds."""
+    for label, params in variants:
+        began = time.time()
+        held = np.asarray(evaluate(eval_key(), params)["sustained_holding"]) > 0
+        print(
+            f"{label}: {success_line(held, types, letters)} ({time.time() - began:.0f} s)",
+            flush=True,
+        )
 
 
 def _bin_labels(edges: np.ndarray) -> list[str]:
