@@ -22,6 +22,7 @@ from mujoco import mjx
 
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv, _tilt_angle
+from mjxgrasp.env.grasp_script import ApproachVariation
 from mjxgrasp.physics import make_physics
 from mjxgrasp.physics.warp_backend import quiet_warp
 from mjxgrasp.scene.mjcf import SceneConfig, build_mjcf
@@ -110,7 +111,7 @@ def resets(indices: list[int], scene: dict) -> None:
     for physics in ("c", "warp"):
         config = EnvConfig(num_envs=len(indices), physics=physics, scene=SceneConfig(**scene))
         env = GraspRefineEnv(config, types=types)
-        data, _, ok = jax.jit(env._initialise)(batch)
+        data, _, ok = jax.jit(env._initialise)(batch, ApproachVariation.none(len(indices)))
         ro = env.physics.sense(data)
         spawn = env.physics.spawn_position(env._object_params(batch))
         shift = 100 * np.linalg.norm(np.asarray(ro.obj_pos - spawn), axis=-1)

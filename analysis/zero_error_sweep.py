@@ -13,6 +13,7 @@ cylinder's and sphere's diameter) and mass, and the objects that dropped. Usage:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -54,6 +55,24 @@ def draw_objects(
     )
 
 
+def env_overrides(pairs: list[str]) -> EnvConfig:
+    """EnvConfig with the numeric fields named in `pairs` ("key=value") replaced."""
+    base = EnvConfig()
+    changes = {}
+    for pair in pairs:
+        key, _, value = pair.partition("=")
+        current = getattr(base, key, None)
+        if not isinstance(current, (int, float)) or isinstance(current, bool) or not value:
+            numeric = [
+                f.name
+                for f in dataclasses.fields(base)
+                if type(getattr(base, f.name)) in (int, float)
+            ]
+            raise SystemExit(f"--env {pair!r}: not a numeric EnvConfig field; valid: {numeric}")
+        changes[key] = type(current)(value)
+    return dataclasses.replace(base, **changes)
+
+
 def binned(name: str, values: np.ndarray, held: np.ndarray, bins: int) -> str:
     edges = np.linspace(values.min(), values.max(), bins + 1)
     index = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, bins - 1)
@@ -71,8 +90,15 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=20261219)
     parser.add_argument("--bins", type=int, default=3)
     parser.add_argument("--types", nargs="+", default=["box", "cylinder"], choices=OBJECT_TYPES)
+    parser.add_argument(
+        "--env",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="EnvConfig numbers to override, e.g. contact_squeeze=0.4",
+    )
     args = parser.parse_args()
-    config = EnvConfig()
+    config = env_overrides(args.env)
     kinds = [OBJECT_TYPES.index(t) for t in args.types]
     cases = draw_objects(np.random.default_rng(args.seed), kinds, args.objects, config.ranges)
     group = runner.ModelGroup("scripted", np.arange(1), config, None)
@@ -88,7 +114,7 @@ def main() -> None:
     held = outcome["sustained_holding"] > 0.5
     print(
         f"# zero action, zero wrist error, {args.objects} objects per type, seed {args.seed} "
-        f"({time.time() - started:.0f} s)"
+        f"({time.time() - started:.0f} s)" + (f", env {' '.join(args.env)}" if args.env else "")
     )
     types, dims, mass = cases.object_type, np.asarray(cases.dims), np.asarray(cases.mass)
     height = case_lib.object_height(types, dims)

@@ -17,6 +17,7 @@ from mjxgrasp import metrics
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env import frameworks as fw
 from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.env.grasp_script import ApproachVariation, approach_pose
 
 PAPER = (
     pathlib.Path(__file__).resolve().parents[2] / "shared" / "reference" / "paper_test_cases.csv"
@@ -250,3 +251,63 @@ def test_bad_input_is_rejected_clearly(cuboid_env):
     wrong = dataclasses.replace(wrong, object_type=jnp.array([0, 2], jnp.int32))
     with pytest.raises(ValueError, match="slot types"):
         cuboid_env.reset_to_case(jax.random.key(0), wrong)
+
+
+def test_approach_pose_bows_and_paces_between_the_same_ends():
+    retreat = jnp.array([[0.0, 0.0, 0.12, 0.1, 0.2, 0.3]] * 2)
+    target = jnp.array([[0.1, 0.2, 0.05, 0.1, 0.2, 0.3], [0.0, 0.1, 0.1, -0.1, 0.0, 0.2]])
+    straight = ApproachVariation.none(2)
+    for time_fraction in (0.0, 0.3, 1.0, 1.5):
+        np.testing.assert_array_equal(
+            approach_pose(retreat, target, time_fraction, straight),
+            approach_pose(retreat, target, time_fraction),
+        )
+    np.testing.assert_allclose(approach_pose(retreat, target, 0.5), (retreat + target) / 2)
+    bow = jnp.array([[0.01, -0.01, 0.005], [-0.004, 0.0, 0.008]])
+    varied = ApproachVariation(bow=bow, pace=jnp.array([0.5, 0.8]))
+    # a quarter of the approach time is halfway along the first env's path: its full bow
+    mid = approach_pose(retreat, target, 0.25, varied)
+    np.testing.assert_allclose(mid[0, :3], (retreat[0, :3] + target[0, :3]) / 2 + bow[0], atol=1e-7)
+    np.testing.assert_allclose(mid[0, 3:], target[0, 3:], atol=1e-7)
+    fraction = 0.25 / 0.8
+    expected = retreat[1] + fraction * (target[1] - retreat[1])
+    expected = expected.at[:3].add(math.sin(math.pi * fraction) * bow[1])
+    np.testing.assert_allclose(mid[1], expected, atol=1e-7)
+    # done at its pace, and still there after
+    for time_fraction in (0.8, 1.0, 2.0):
+        np.testing.assert_allclose(approach_pose(retreat, target, time_fraction, varied), target)
+    draws = ApproachVariation.draw(jax.random.key(0), 500, 0.01, 0.6)
+    assert float(jnp.abs(draws.bow).max()) <= 0.01 and float(jnp.abs(draws.bow).min()) < 1e-4
+    assert 0.6 <= float(draws.pace.min()) < 0.61 and 0.99 < float(draws.pace.max()) <= 1.0
+
+
+def test_a_knocked_over_test_case_is_retried_along_varied_approaches_keeping_its_error():
+    # the thesis's case 164: a cuboid the straight approach knocks over (its error drives the
+    # hand 2.6 cm towards the box); 44 % of varied approaches leave it standing (measured over
+    # 48 draws). Case 160, the same box at a smaller error, stands on the first try.
+    rows = np.array([164, 160])
+    cases = jax.tree_util.tree_map(lambda x: np.asarray(x)[rows], case_lib.load_cases(PAPER))
+    types = np.asarray(cases.object_type, np.int32)
+    outcome = {}
+    straight = {"retry_max_bow": 0.0, "retry_min_pace": 1.0}
+    for name, changes in (("varied", {}), ("straight", straight)):
+        env = GraspRefineEnv(EnvConfig(num_envs=2, physics="c", **changes), types=types)
+        state = jax.jit(env.reset_to_case)(jax.random.key(0), case_lib.to_jax(cases))
+        outcome[name] = (
+            np.asarray(state.info["reset_tries"]).tolist(),
+            np.asarray(state.info["reset_unstable"]).tolist(),
+        )
+        np.testing.assert_allclose(
+            np.asarray(state.info["case"].wrist_error), cases.wrist_error, atol=1e-7
+        )
+    tries, unstable = outcome["varied"]
+    assert 2 <= tries[0] < 8 and tries[1] == 1 and unstable == [False, False], outcome
+    # the same physics along the same path knocks it over every time (the retry before issue 19)
+    assert outcome["straight"] == ([8, 1], [True, False]), outcome
+
+
+def test_bad_retry_settings_are_rejected():
+    with pytest.raises(ValueError, match="retry_min_pace"):
+        EnvConfig(retry_min_pace=0.0)
+    with pytest.raises(ValueError, match="case_reset_tries"):
+        EnvConfig(case_reset_tries=0)

@@ -26,9 +26,10 @@ def test_scripted_grasp_holds(grasps):
     """The env's grasp script at zero wrist error, then the zero action's lift and hold."""
     held = grasps["closed"]["held"]
     types = grasps["physics"].types
-    # 2 of these 10 cuboids drop (4.1 x 4.7 x 21.3 cm, 0.35 kg and 9.8 x 9.9 x 16.5 cm, 0.21 kg):
-    # the zero-error drops of issue 19, whose fix of the grip must raise this bound
-    assert held[types == 0].sum() >= 8
+    # the 9.8 x 9.9 x 16.5 cm, 0.21 kg cuboid drops: the largest boxes of the training ranges
+    # are the zero action's one miss at zero error (1 of 300 in analysis/zero_error_sweep.py;
+    # the grip's 0.4 rad squeeze, issue 19: at 0.2 the 4.1 x 4.7 x 21.3 cm one dropped too)
+    assert held[types == 0].sum() >= 9
     assert held[types == 1].sum() >= 9
     assert held[types == 2].sum() >= 8
 

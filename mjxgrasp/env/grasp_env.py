@@ -10,7 +10,8 @@ action)`, `observation_size`, `action_size`, `backend`); brax's trainers run it 
   to the erroneous wrist pose with the wrist PD controller (so it meets and may push the object, never
   starting inside it), close each finger until it touches or reaches its limit, settle 0.5 s. Errors that
   would hit the ground are rejected before simulating; resets that knock the object over (moved >
-  7.5 cm or turned > 80 deg) are redone with a new error, up to `max_reset_tries` times.
+  7.5 cm or turned > 80 deg) are redone along a varied approach path and pace, in training with a new
+  error too (`max_reset_tries`), for a given test case with its own error (`case_reset_tries`).
 - step: 15 refine steps at 3 Hz, then 6 lift steps while a scripted lift raises the wrist 0.15 m, then 6
   hold steps; the policy acts throughout. Early ends (object shifted > 10 cm during refine, a proximal
   joint > 3 rad, a drop after lift or during hold, a blown-up simulation) set `done`; after `done` an env
@@ -32,6 +33,7 @@ from mjxgrasp.constants import CTRL_DIM, MIN_GROUND_CLEARANCE, PROXIMAL_RANGE, S
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env import frameworks as fw
 from mjxgrasp.env.grasp_script import (
+    ApproachVariation,
     GraspScript,
     close_until_contact,
     ground_truth_pose,
@@ -91,10 +93,18 @@ class EnvConfig:
     close_chunk_time: float = 0.02
     close_max_time: float = 1.6
     # added to a finger's target once it touches: the grip a position-controlled "close until
-    # contact" leaves (its command runs a little past the contact before the contact registers)
-    contact_squeeze: float = 0.2
+    # contact" leaves (its command runs a little past the contact before the contact registers).
+    # 0.4 rad drives a stalled finger to its effort limit (finger_kp 10 x 0.4 > finger_effort 2
+    # N m); 0.2 dropped 3 % of cuboids at zero wrist error (docs/RESULTS.md, "Test protocol")
+    contact_squeeze: float = 0.4
     settle_time: float = 0.5
-    max_reset_tries: int = 3
+    max_reset_tries: int = 3  # training resets: a retry draws a new wrist error
+    # test cases keep their wrist error: a retry varies only the approach (grasp_script's
+    # ApproachVariation: the path bows up to `retry_max_bow` m per axis at its midpoint and
+    # takes `retry_min_pace`..1 of the approach time), as the original's physics varied per try
+    case_reset_tries: int = 8
+    retry_max_bow: float = 0.03
+    retry_min_pace: float = 0.4
     reset_max_shift: float = 0.075
     reset_max_turn: float = math.radians(80.0)
     error_candidates: int = 16  # wrist-error draws per reset for the ground-clearance rejection
@@ -110,6 +120,16 @@ class EnvConfig:
         check_backend(self.physics)  # resolved when the env is built, not here: no device yet
         if self.num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
+        if self.max_reset_tries < 1 or self.case_reset_tries < 1:
+            raise ValueError(
+                "max_reset_tries and case_reset_tries must be >= 1, got "
+                f"{self.max_reset_tries} and {self.case_reset_tries}"
+            )
+        if not 0.0 < self.retry_min_pace <= 1.0 or self.retry_max_bow < 0.0:
+            raise ValueError(
+                "retry_min_pace must be in (0, 1] and retry_max_bow >= 0, got "
+                f"{self.retry_min_pace} and {self.retry_max_bow}"
+            )
         if not 1 <= self.reward_chunks <= self.chunks_per_step:
             raise ValueError(
                 f"reward_chunks must be in [1, chunks_per_step={self.chunks_per_step}], "
@@ -289,9 +309,11 @@ class GraspRefineEnv:
     ) -> State:
         """Start episodes on given cases (batch of num_envs; slot types must match `self.types`).
 
-        A reset that knocks the object over is redone: with a new wrist error when `resample_errors`
-        (training), else with the same case (test cases stay as written). The number of tries is
-        logged in info['reset_tries'].
+        A reset that knocks the object over is redone along a varied approach (ApproachVariation):
+        with a new wrist error too when `resample_errors` (training, up to `max_reset_tries`
+        tries), else with the same case (test cases stay as written; up to `case_reset_tries`).
+        Each env's number of tries is logged in info['reset_tries'], a case still knocked over
+        after the last in info['reset_unstable'].
         """
         cfg = self.config
         case = jax.tree_util.tree_map(jnp.asarray, case)
@@ -307,30 +329,40 @@ class GraspRefineEnv:
                     f"{self.types.tolist()}; build the env with types=<the cases' types>"
                 )
 
+        max_tries = cfg.max_reset_tries if resample_errors else cfg.case_reset_tries
+
         def attempt(carry):
-            tries, need, data, start, case_now, key_now = carry
-            key_now, key_error = jax.random.split(key_now)
+            tries, used, need, data, start, case_now, key_now = carry
+            key_now, key_error, key_approach = jax.random.split(key_now, 3)
             if resample_errors:
                 fresh = self._ground_safe_errors(key_error, case_now, keep_given=False)
                 redo = need & (tries > 0)
                 case_now = case_now.replace_error(
                     jnp.where(redo[:, None], fresh, case_now.wrist_error)
                 )
-            new_data, new_start, ok = self._initialise(case_now)
+            varied = ApproachVariation.draw(
+                key_approach, self.num_envs, cfg.retry_max_bow, cfg.retry_min_pace
+            )
+            retry = tries > 0
+            variation = ApproachVariation(
+                bow=jnp.where(retry, varied.bow, 0.0), pace=jnp.where(retry, varied.pace, 1.0)
+            )
+            new_data, new_start, ok = self._initialise(case_now, variation)
             data = select_leading(need, new_data, data)
             start = select_leading(need, new_start, start)
-            return tries + 1, need & ~ok, data, start, case_now, key_now
+            return tries + 1, used + need, need & ~ok, data, start, case_now, key_now
 
-        data_shape, start_shape, _ = jax.eval_shape(self._initialise, case)
+        data_shape, start_shape, _ = jax.eval_shape(
+            self._initialise, case, ApproachVariation.none(self.num_envs)
+        )
         zeros = lambda tree: jax.tree_util.tree_map(  # noqa: E731
             lambda x: jnp.zeros(x.shape, x.dtype), tree
         )
         need = jnp.ones(self.num_envs, bool)
-        carry = (jnp.asarray(0), need, zeros(data_shape), zeros(start_shape), case, key)
-        carry = jax.lax.while_loop(
-            lambda c: (c[0] < cfg.max_reset_tries) & jnp.any(c[1]), attempt, carry
-        )
-        tries, still_bad, data, start, case, _ = carry
+        used = jnp.zeros(self.num_envs, jnp.int32)
+        carry = (jnp.asarray(0), used, need, zeros(data_shape), zeros(start_shape), case, key)
+        carry = jax.lax.while_loop(lambda c: (c[0] < max_tries) & jnp.any(c[2]), attempt, carry)
+        _, tries, still_bad, data, start, case, _ = carry
         readout = self.physics.sense(data)
         finite = _finite_readout(readout)
         obs = self._observe(readout, finite)
@@ -344,7 +376,7 @@ class GraspRefineEnv:
             "sustained_lifting": jnp.zeros(self.num_envs, bool),
             "sustained_holding": jnp.zeros(self.num_envs, bool),
             "failed": ~finite,
-            "reset_tries": jnp.broadcast_to(tries, (self.num_envs,)),
+            "reset_tries": tries,
             "reset_unstable": still_bad,
         }
         metric_values = {name: zeros for name in METRIC_NAMES}
@@ -369,9 +401,10 @@ class GraspRefineEnv:
             inertia_scale=jnp.asarray(case.inertia_scale, jnp.float32),
         )
 
-    def _initialise(self, case: case_lib.GraspCase):
-        """Approach, close until contact, settle (grasp_script.close_until_contact). Returns
-        (physics state, object start, ok flag: not knocked over, finite)."""
+    def _initialise(self, case: case_lib.GraspCase, variation: ApproachVariation):
+        """Approach (as `variation` says), close until contact, settle
+        (grasp_script.close_until_contact). Returns (physics state, object start, ok flag: not
+        knocked over, finite)."""
         cfg = self.config
         phys = self.physics
         obj = self._object_params(case)
@@ -379,7 +412,7 @@ class GraspRefineEnv:
             self.ground_truth_pose(case), jnp.asarray(case.wrist_error, jnp.float32)
         )
         spawn_pos = phys.spawn_position(obj)
-        data = close_until_contact(phys, obj, target, self.grasp_script)
+        data = close_until_contact(phys, obj, target, self.grasp_script, variation=variation)
         readout = phys.sense(data)
         shift = jnp.linalg.norm(readout.obj_pos - spawn_pos, axis=-1)
         # a sphere may roll in its mount; only boxes and cylinders can be knocked over

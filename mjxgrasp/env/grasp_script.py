@@ -95,16 +95,61 @@ class GraspScript:
         return self.approach + self.hold + self.close + self.settle
 
 
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ApproachVariation:
+    """How a retried reset drives in, without touching the case: the path's bow and its pace.
+
+    The hand still starts at the retreat waypoint and ends at the same wrist pose; in between
+    its position is offset by `sin(pi f) * bow` (f the fraction of the way done), and it covers
+    the way in `pace` of the approach time, then waits at the target for the rest.
+    """
+
+    bow: jax.Array  # (B, 3) world offset at the path's midpoint, m
+    pace: jax.Array  # (B,) approach duration as a fraction of the schedule's, in (0, 1]
+
+    @classmethod
+    def none(cls, batch: int) -> ApproachVariation:
+        """The straight, full-time approach (what a first try runs)."""
+        return cls(bow=jnp.zeros((batch, 3)), pace=jnp.ones((batch,)))
+
+    @classmethod
+    def draw(cls, key: jax.Array, batch: int, max_bow: float, min_pace: float):
+        """Uniform bows in [-max_bow, max_bow]^3 and paces in [min_pace, 1]."""
+        key_bow, key_pace = jax.random.split(key)
+        bow = jax.random.uniform(key_bow, (batch, 3), minval=-max_bow, maxval=max_bow)
+        pace = jax.random.uniform(key_pace, (batch,), minval=min_pace, maxval=1.0)
+        return cls(bow=bow, pace=pace)
+
+
+def approach_pose(
+    retreat: jax.Array,
+    target: jax.Array,
+    time_fraction: jax.Array,
+    variation: ApproachVariation | None = None,
+) -> jax.Array:
+    """The wrist command (B, 6) at `time_fraction` of the approach time (1 and after: `target`):
+    linear from `retreat` to `target`, or along `variation`'s bowed path at its pace."""
+    if variation is None:
+        return retreat + jnp.minimum(time_fraction, 1.0) * (target - retreat)
+    fraction = jnp.minimum(time_fraction / variation.pace, 1.0)[:, None]
+    pose = retreat + fraction * (target - retreat)
+    bend = jnp.where(fraction < 1.0, jnp.sin(jnp.pi * fraction) * variation.bow, 0.0)
+    return pose.at[:, :3].add(bend)
+
+
 def close_until_contact(
     physics: Physics,
     obj: ObjectParams,
     target: jax.Array,
     script: GraspScript,
     close: bool = True,
+    variation: ApproachVariation | None = None,
 ) -> PhysState:
     """The env's initialisation from the retreat to the wrist pose `target` (B, 6); with
-    `close=False` the fingers stay open. One `lax.scan` over the chunks with a phase schedule,
-    so the physics step appears once in the program (MJX compiles each call site separately)."""
+    `close=False` the fingers stay open; `variation` bends and speeds the approach (a retried
+    reset's). One `lax.scan` over the chunks with a phase schedule, so the physics step appears
+    once in the program (MJX compiles each call site separately)."""
     retreat = retreat_pose(target, script.retreat_position)
     data = physics.init(obj, retreat)
     close_start = script.approach + script.hold
@@ -113,8 +158,7 @@ def close_until_contact(
 
     def chunk(carry, k):
         data, fingers, closing = carry
-        fraction = jnp.minimum((k + 1.0) / script.approach, 1.0)
-        pose = retreat + fraction * (target - retreat)
+        pose = approach_pose(retreat, target, (k + 1.0) / script.approach, variation)
         touching = finger_touching(physics.sense(data))
         in_close = close & (k >= close_start) & (k < settle_start)
         closing = closing & ~(in_close & (touching | (fingers >= script.finger_limit)))

@@ -140,12 +140,16 @@ class _Added:
     """What a version of the saved form added over the one before it.
 
     `settings`: config paths -> the value runs had before the setting existed (what a file of an
-    older version, which lacks it, ran with). `metrics`: env metrics of the training state that
-    older checkpoints lack; each is the last step's value of a logged quantity, recomputed at
-    every step, so a resumed run starts it at zero (the fresh state's)."""
+    older version, which lacks it, ran with). `defaults_before`: settings that existed already
+    but whose default this version changed -> the default before (a file of an older version
+    that lacks one ran with that; unlike an added setting it stays in the fingerprint, as it
+    always was). `metrics`: env metrics of the training state that older checkpoints lack;
+    each is the last step's value of a logged quantity, recomputed at every step, so a resumed
+    run starts it at zero (the fresh state's)."""
 
     settings: dict[tuple[str, ...], Any]
     metrics: tuple[str, ...] = ()
+    defaults_before: dict[tuple[str, ...], Any] = dataclasses.field(default_factory=dict)
 
 
 # version -> what it added. Version 0: everything written before versions were recorded (a
@@ -161,6 +165,16 @@ _ADDED_IN: dict[int, _Added] = {
             ("env", "rewards", "holding_weight"): 0.0,
         },
         metrics=("reward_holding",),
+    ),
+    # issue 19: a knocked-over test case was retried along the same straight, full-time
+    # approach; the close-until-contact squeezed 0.2 rad past the contact
+    2: _Added(
+        settings={
+            ("env", "case_reset_tries"): 3,
+            ("env", "retry_max_bow"): 0.0,
+            ("env", "retry_min_pace"): 1.0,
+        },
+        defaults_before={("env", "contact_squeeze"): 0.2},
     ),
 }
 CONFIG_VERSION = max(_ADDED_IN)
@@ -193,7 +207,8 @@ def migrate(plain: dict[str, Any]) -> dict[str, Any]:
     plain = json.loads(json.dumps(plain))
     plain.pop("config_version", None)
     for later in range(version + 1, CONFIG_VERSION + 1):
-        for path, before in _ADDED_IN[later].settings.items():
+        added = _ADDED_IN[later]
+        for path, before in {**added.settings, **added.defaults_before}.items():
             _parent(plain, path).setdefault(path[-1], _to_plain(before))
     return plain
 
