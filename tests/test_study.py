@@ -262,10 +262,21 @@ def test_settings_added_later_keep_old_runs_fingerprints():
     for name in ("contact_solimp", "noslip_iterations"):
         del plain["env"]["scene"][name]
     del plain["env"]["rewards"]["holding_weight"]
+    # ... and before issue 19's retry settings (version 2), when the squeeze's default was 0.2
+    for name in ("case_reset_tries", "retry_max_bow", "retry_min_pace"):
+        del plain["env"][name]
+    plain["env"]["contact_squeeze"] = 0.2
     old = config_from_saved(plain)
     assert old.env.scene.noslip_iterations == 0  # as it ran then, not today's default 3
     assert old.env.scene.contact_solimp == (0.9, 0.95, 0.001)
     assert old.env.rewards.holding_weight == 0.0
+    assert (old.env.case_reset_tries, old.env.retry_max_bow, old.env.retry_min_pace) == (3, 0, 1)
+    # a file of then that lacks a setting whose default changed later ran with the old default
+    lacking = {**plain, "env": {k: v for k, v in plain["env"].items() if k != "contact_squeeze"}}
+    assert config_from_saved(lacking).env.contact_squeeze == 0.2
+    current = default.to_dict()
+    del current["env"]["contact_squeeze"]
+    assert config_from_saved(current).env.contact_squeeze == default.env.contact_squeeze == 0.4
     # its fingerprint is the one the code of the time computed: the hash without those keys
     for name in ("chunk_iters", "checkpoint_every"):
         plain.pop(name)
