@@ -274,6 +274,27 @@ def test_baselines_run_without_a_run(small_suite, tmp_path):
     assert not np.allclose(returns[0], returns[1])  # different seeds act differently
 
 
+def test_a_fresh_suite_is_drawn_from_its_seed_and_written(tmp_path):
+    out = str(tmp_path / "fresh")
+    argv = ["--policy", "scripted", "--suite-seed", "31", "--suite-objects", "1", "--out", out]
+    assert cli.main([*argv, "--no-plots"]) == 0
+    drawn = case_lib.load_cases(os.path.join(out, "suite.csv"))
+    expected = case_lib.generate_test_suite(31, 1)
+    assert drawn.num_cases == 24
+    for name in ("object_type", "dims", "mass", "wrist_error", "trans_l2_error"):
+        np.testing.assert_array_equal(getattr(drawn, name), getattr(expected, name), name)
+    table = report.read_cases_csv(os.path.join(out, "cases.csv"))
+    np.testing.assert_allclose(table["mass"], expected.mass)
+    with open(os.path.join(out, "summary.json")) as handle:
+        meta = json.load(handle)["meta"]
+    assert meta["cases"] == "generate_test_suite(seed=31, objects_per_type=1)"
+    # another seed, other cases
+    other = case_lib.generate_test_suite(32, 1)
+    assert not np.allclose(other.mass, expected.mass)
+    with pytest.raises(SystemExit):
+        cli.main([*argv, "--cases", str(tmp_path / "other.csv")])
+
+
 def test_bad_input_gives_clear_errors(small_suite, tmp_path, capsys):
     missing = str(tmp_path / "nope")
     assert cli.main(["--run", missing, "--cases", small_suite]) == 2

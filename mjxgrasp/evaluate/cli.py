@@ -60,6 +60,18 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULT_CASES,
         help="case file in the format of paper_test_cases.csv; the default is configs/test_suite.csv",
     )
+    parser.add_argument(
+        "--suite-seed",
+        type=int,
+        default=None,
+        metavar="SEED",
+        help="instead of --cases, a fresh suite drawn with the study's recipe "
+        "(cases.generate_test_suite: --suite-objects objects per type x the 8 error cases) from "
+        "SEED; the drawn cases are written to OUT/suite.csv",
+    )
+    parser.add_argument(
+        "--suite-objects", type=int, default=10, help="objects per type of a --suite-seed suite"
+    )
     parser.add_argument("--frameworks", default=None, help="only these frameworks of the run")
     parser.add_argument("--seeds", type=int, default=4, help="models of the random baseline")
     parser.add_argument(
@@ -96,6 +108,10 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         parser.error(
             f"--actors holds trained models; it cannot be used with --policy {args.policy}"
         )
+    if args.suite_seed is not None and args.cases != DEFAULT_CASES:
+        parser.error("give --cases FILE or --suite-seed SEED, not both")
+    if args.suite_objects < 1:
+        parser.error(f"--suite-objects must be >= 1, got {args.suite_objects}")
     if args.seeds < 1:
         parser.error(f"--seeds must be >= 1, got {args.seeds}")
     if args.models_per_pass is not None and args.models_per_pass < 1:
@@ -145,7 +161,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     _check_args(parser, args)
     try:
-        cases = case_lib.load_cases(args.cases)
+        if args.suite_seed is None:
+            cases = case_lib.load_cases(args.cases)
+            source = os.path.relpath(args.cases)
+        else:
+            cases = case_lib.generate_test_suite(args.suite_seed, args.suite_objects)
+            source = f"generate_test_suite(seed={args.suite_seed}, objects_per_type={args.suite_objects})"
         groups, info, config = _groups(args)
     except (FileNotFoundError, ValueError, CheckpointError) as error:
         print(f"error: {error}", file=sys.stderr)
@@ -163,10 +184,12 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     os.makedirs(out, exist_ok=True)
+    if args.suite_seed is not None:
+        case_lib.save_cases(os.path.join(out, "suite.csv"), cases)
     models = sum(len(g.seeds) for g in groups)
     print(
         f"testing {counted(models, 'model')} ({', '.join(g.framework for g in groups)}) on "
-        f"{cases.num_cases} cases from {args.cases} -> {out}",
+        f"{cases.num_cases} cases from {source} -> {out}",
         flush=True,
     )
     started = time.time()
@@ -184,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     seconds = time.time() - started
     info.update(
-        cases=os.path.relpath(args.cases),
+        cases=source,
         models=models,
         episodes=len(table["framework"]),
         backend=jax.default_backend(),
@@ -199,6 +222,8 @@ def main(argv: list[str] | None = None) -> int:
     report.write_summary_json(summary, os.path.join(out, "summary.json"))
     report.write_summary_markdown(summary, os.path.join(out, "summary.md"))
     written = ["cases.csv", "summary.json", "summary.md"]
+    if args.suite_seed is not None:
+        written.append("suite.csv")
     if not args.no_plots:
         plots.plot_success_vs_error(table, os.path.join(out, "success_vs_wrist_error.png"))
         plots.plot_success_by_object(table, os.path.join(out, "success_by_object.png"))
