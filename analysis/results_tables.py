@@ -11,6 +11,8 @@ by tables built from the summaries (no figure is typed by hand). Usage:
         --reference results/cpu-study/eval-suite --block attempts
     .venv/bin/python analysis/results_tables.py results/physics-fix docs/RESULTS.md \
         --physics-fix --block physics-fix
+    .venv/bin/python analysis/results_tables.py results/study-40 docs/RESULTS.md \
+        --baselines results/study-40/baselines --block study-40 --per-case
 
 Baselines (scripted, random) come from `--baselines` (default: `baselines` beside RESULTS); with
 `--block NAME` the markers are `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->`.
@@ -37,7 +39,19 @@ from mjxgrasp.evaluate import stats, thesis
 
 BEGIN, END = "<!-- tables:begin -->", "<!-- tables:end -->"
 GROUPS = ("box", "cylinder", "sphere", "all")
-SUITES = (("suite", "the project's seeded 240 cases"), ("paper", "the thesis's own 240 cases"))
+SUITES = (
+    ("suite", "the project's seeded 240 cases"),
+    ("paper", "the thesis's own 240 cases"),
+    ("fresh", "a fresh suite drawn after training"),
+)
+# the thesis on success per wrist-error case (4.12-f; the issue's reading of its plots for H)
+THESIS_BY_CASE = (
+    "the thesis (4.12-f): cuboids and cylinders 'comparatively robust across wrist errors' "
+    "(roughly 60-85 % in case H), spheres more sensitive to the error"
+)
+OBJECTS = ("box", "cylinder", "sphere")
+# issue 19's goal for epsdelta-full on every suite (%, cuboid / cylinder / sphere)
+STUDY_GOAL = (97.0, 95.0, 75.0)
 SIGNIFICANCE = 0.01
 
 
@@ -66,20 +80,54 @@ def _source(meta: dict) -> str:
     return f"exported actors `{meta['actors']}`" if "actors" in meta else ""
 
 
-def success_table(run: dict, baselines: list[tuple[str, dict]]) -> list[str]:
+def success_table(
+    run: dict, baselines: list[tuple[str, dict]], folders: dict[str, str] | None = None
+) -> list[str]:
+    """Success per framework and object type beside the thesis; with `folders` (run and
+    baseline labels -> their eval.py output folder) also the cuboids and cylinders the reset
+    leaves standing."""
+    standing = folders is not None
+    extra = " box / cyl, standing |" if standing else ""
     lines = [
-        "| framework | seeds | box | cylinder | sphere | all | thesis box / cyl / sphere / all |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        f"| framework | seeds | box | cylinder | sphere | all |{extra} thesis box / cyl / sphere / all |",
+        "| --- | --- | --- | --- | --- | --- |" + (" --- |" if standing else "") + " --- |",
     ]
     for name, f in run["frameworks"].items():
         ref = thesis.SUCCESS.get(name, {})
         ref_text = " / ".join(f"{ref[g]:.1f}" if g in ref else "-" for g in GROUPS)
         cells = " | ".join(_pct(f["success"][g]) for g in GROUPS)
+        if standing:
+            cells += f" | {_standing(folders['run'], name)}"
         lines.append(f"| {name} | {len(f['seeds'])} | {cells} | {ref_text} |")
     for label, summary in baselines:
-        for f in summary["frameworks"].values():
+        for name, f in summary["frameworks"].items():
             cells = " | ".join(_pct(f["success"][g]) for g in GROUPS)
+            if standing:
+                cells += f" | {_standing(folders[label], name)}"
             lines.append(f"| *{label}* | {len(f['seeds'])} | {cells} | |")
+    return lines
+
+
+def case_table(folder: str) -> list[str]:
+    """Success per wrist-error case A-H and object type (mean over every seed's trials) of
+    each framework in an eval.py cases.csv."""
+    rows = _rows(folder)
+    frameworks = list(dict.fromkeys(r["framework"] for r in rows))
+    held: dict[tuple[str, str, str], list[bool]] = {}
+    for r in rows:
+        key = (r["framework"], r["object_type"], r["case_letter"])
+        held.setdefault(key, []).append(float(r["sustained_holding"]) > 0.5)
+    lines = [
+        "| framework | object | " + " | ".join(CASE_LETTERS) + " |",
+        "| --- | --- |" + " --- |" * len(CASE_LETTERS),
+    ]
+    for framework in frameworks:
+        for kind in OBJECTS:
+            cells = [
+                f"{100 * np.mean(v):.0f}" if (v := held.get((framework, kind, c))) else "-"
+                for c in CASE_LETTERS
+            ]
+            lines.append(f"| {framework} | {kind} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -117,31 +165,47 @@ def goal_lines(run: dict) -> list[str]:
             f"- epsdelta-full {g}: {_pct(f['success'][g])} % vs thesis {ref[g]:.1f} %: "
             f"{'met' if ok else 'not met'}"
         )
-    sphere = f["success"]["sphere"]["mean"]
-    ok = sphere is not None and 100 * sphere >= 75.0
-    out.append(f"- epsdelta-full sphere >= 75 %: {'met' if ok else 'not met'}")
+    goal = dict(zip(OBJECTS, STUDY_GOAL, strict=True))
+    met = {g: (m := f["success"][g]["mean"]) is not None and 100 * m >= goal[g] for g in OBJECTS}
+    out.append(
+        "- epsdelta-full at the goal of "
+        + " / ".join(f"{goal[g]:.0f}" for g in OBJECTS)
+        + " % (cuboid / cylinder / sphere): "
+        + ", ".join(f"{g} {'met' if met[g] else 'not met'}" for g in OBJECTS)
+    )
     return out
 
 
-def build(results: str, base: str) -> str:
+def build(results: str, base: str, per_case: bool = False) -> str:
+    """The success, goal and ordering tables of each suite evaluated under RESULTS; with
+    `per_case` also the standing cuboids and cylinders and success per error case and type."""
     parts: list[str] = []
     for suffix, description in SUITES:
-        run = _load(os.path.join(results, f"eval-{suffix}", "summary.json"))
+        folder = os.path.join(results, f"eval-{suffix}")
+        run = _load(os.path.join(folder, "summary.json"))
         if run is None:
             continue
-        baselines = [
-            (policy, s)
+        found = [
+            (policy, os.path.join(base, f"{policy}-{suffix}"))
             for policy in ("scripted", "random")
-            if (s := _load(os.path.join(base, f"{policy}-{suffix}", "summary.json")))
+            if os.path.isfile(os.path.join(base, f"{policy}-{suffix}", "summary.json"))
         ]
+        baselines = [(policy, _load(os.path.join(path, "summary.json"))) for policy, path in found]
+        folders = {"run": folder, **dict(found)} if per_case else None
         meta = run["meta"]
+        drawn = f", cases `{meta['cases']}`" if suffix == "fresh" else ""
         parts += [
-            f"### Success on {description} (`{results}/eval-{suffix}`)",
+            f"### Success on {description} (`{folder}`{drawn})",
             "",
             f"Models: {meta.get('models')} ({_source(meta)}); "
-            "% sustained holding, mean over seeds ± 2 SE over seeds.",
+            "% sustained holding, mean over seeds ± 2 SE over seeds"
+            + (
+                "; standing: success on the cuboids and cylinders the reset leaves standing."
+                if per_case
+                else "."
+            ),
             "",
-            *success_table(run, baselines),
+            *success_table(run, baselines, folders),
             "",
             *goal_lines(run),
             "",
@@ -150,6 +214,14 @@ def build(results: str, base: str) -> str:
             *ordering_table(run),
             "",
         ]
+        if per_case:
+            parts += [
+                f"Success per wrist-error case on {description}, % of every seed's trials; "
+                f"{THESIS_BY_CASE}:",
+                "",
+                *case_table(folder),
+                "",
+            ]
     return "\n".join(parts)
 
 
@@ -370,6 +442,11 @@ def main() -> None:
     parser.add_argument(
         "--physics-fix", action="store_true", help="results/physics-fix beside the committed"
     )
+    parser.add_argument(
+        "--per-case",
+        action="store_true",
+        help="also the standing cuboids and cylinders and success per error case and type",
+    )
     args = parser.parse_args()
     if args.attempts and not args.reference:
         parser.error("--attempts needs --reference (an eval.py output folder)")
@@ -390,7 +467,7 @@ def main() -> None:
     elif args.headline:
         body = headline(args.results, base)
     else:
-        body = build(args.results, base)
+        body = build(args.results, base, args.per_case)
     with open(args.document, "w") as handle:
         handle.write(f"{head}{begin}\n{body}\n{end}{tail}")
 
