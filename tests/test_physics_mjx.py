@@ -35,11 +35,12 @@ def test_mjx_batched_steps_do_not_hang_and_hold(mjx_grasps):
     batched-Cholesky hang) and the env's grasp script holds."""
     held = mjx_grasps["closed"]["held"]
     types = mjx_grasps["physics"].types
-    # the env's grasp script drops 2 of these cuboids at zero error even with the no-slip
-    # solver (tests/test_physics_c.py; issue 19) and one more without it; without it the
-    # spheres creep out of its grip too (docs/RESULTS.md, "Spheres"): 5 of 10 held here; the C
-    # back-end under the same physics agrees on >= 28 of 30 (test_backends_agree_on_...)
-    assert held[types == 0].sum() >= 7
+    # the env's grasp script (its 0.4 rad squeeze since issue 19) drops the largest of these
+    # cuboids at zero error, with the no-slip solver or without (tests/test_physics_c.py);
+    # without it the spheres creep out of its grip (docs/RESULTS.md, "Spheres"): 5 of 10 held
+    # here, the same objects as the C back-end under the same physics (measured: 9 / 10 / 5 on
+    # both; test_backends_agree_on_... asks >= 28 of 30 alike)
+    assert held[types == 0].sum() >= 9
     assert held[types == 1].sum() >= 9
     assert held[types == 2].sum() >= 5
     assert np.isfinite(mjx_grasps["closed"]["obj_z"]).all()
