@@ -11,7 +11,12 @@ import pytest
 
 from mjxgrasp.agent.sac import SACConfig
 from mjxgrasp.train import cli
-from mjxgrasp.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from mjxgrasp.train.checkpoint import (
+    CheckpointError,
+    load_checkpoint,
+    load_meta,
+    save_checkpoint,
+)
 from mjxgrasp.train.config import (
     CONFIG_VERSION,
     StudyConfig,
@@ -21,6 +26,7 @@ from mjxgrasp.train.config import (
     load_run_config,
 )
 from mjxgrasp.train.frameworks import FRAMEWORKS, parse_frameworks
+from mjxgrasp.train.logs import EpisodeLogs
 from mjxgrasp.train.study import EngineCache, Study, run_study, state_added_since
 
 # one cache for the whole module: its runs of TINY build and compile once
@@ -220,6 +226,42 @@ def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
     save_checkpoint(checkpoint, tree, {**meta, "config_version": CONFIG_VERSION + 1})
     with pytest.raises(CheckpointError, match="newer than this code knows"):
         Study(TINY, str(tmp_path / "straight"), engines=ENGINES).restore()
+
+
+def test_an_interrupt_while_a_chunks_logs_are_written_saves_a_consistent_checkpoint(
+    tmp_path, monkeypatch
+):
+    """Ctrl-C or SIGTERM arriving while the second chunk's logs are written: the checkpoint
+    holds the states after the first chunk with their own count, so the resumed run equals the
+    straight one (it once saved the new states with the old count: one iteration too many)."""
+    straight = tmp_path / "straight"
+    run_study(TINY, str(straight), progress=False, engines=ENGINES)
+    final, _ = Study(TINY, str(straight), engines=ENGINES).restore()
+    write = EpisodeLogs.write
+    calls = []
+
+    def interrupted_write(self, logs, first_iter):
+        calls.append(first_iter)
+        out = write(self, logs, first_iter)
+        if len(calls) == 2:
+            raise KeyboardInterrupt("signal 15")
+        return out
+
+    monkeypatch.setattr(EpisodeLogs, "write", interrupted_write)
+    run = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        run_study(TINY, str(run), progress=False, engines=ENGINES)
+    monkeypatch.setattr(EpisodeLogs, "write", write)
+    assert load_meta(run / "checkpoint.npz")["iterations_done"] == 1
+    assert (
+        run_study(TINY, str(run), resume=True, progress=False, engines=ENGINES)["iterations"] == 2
+    )
+    again, _ = Study(TINY, str(run), engines=ENGINES).restore()
+    for a, b in zip(_leaves(final), _leaves(again), strict=True):
+        np.testing.assert_array_equal(a, b)
+    for seed in (0, 1):
+        log = f"logs/epsdelta-none/seed_{seed:03d}.csv"
+        assert (run / log).read_text() == (straight / log).read_text()
 
 
 SHARDED_RUN = """

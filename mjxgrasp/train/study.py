@@ -303,9 +303,11 @@ def run_study(
                 n = min(config.chunk_iters, total - done)
                 new_states, logs = study.chunk_fn(n)(states)
                 jax.block_until_ready(new_states)
-                states = new_states
+                # an interrupt while the chunk's logs are written saves the states before the
+                # chunk with their own count (resume truncates the logs to it): the new states
+                # and their count are taken together, after the logs
                 summary = study.logs.write(logs, done)
-                done += n
+                states, done = new_states, done + n
                 chunks += 1
                 env_steps = done * study.steps_per_iter * config.envs_per_model
                 for framework, scalars in summary["framework_scalars"].items():
