@@ -340,13 +340,10 @@ class GraspRefineEnv:
                 case_now = case_now.replace_error(
                     jnp.where(redo[:, None], fresh, case_now.wrist_error)
                 )
-            varied = ApproachVariation.draw(
+            # a first try runs the straight approach, a retry a drawn one
+            variation = ApproachVariation.draw(
                 key_approach, self.num_envs, cfg.retry_max_bow, cfg.retry_min_pace
-            )
-            retry = tries > 0
-            variation = ApproachVariation(
-                bow=jnp.where(retry, varied.bow, 0.0), pace=jnp.where(retry, varied.pace, 1.0)
-            )
+            ).where(tries > 0)
             new_data, new_start, ok = self._initialise(case_now, variation)
             data = select_leading(need, new_data, data)
             start = select_leading(need, new_start, start)

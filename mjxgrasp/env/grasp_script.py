@@ -121,6 +121,12 @@ class ApproachVariation:
         pace = jax.random.uniform(key_pace, (batch,), minval=min_pace, maxval=1.0)
         return cls(bow=bow, pace=pace)
 
+    def where(self, varied: jax.Array) -> ApproachVariation:
+        """This variation where `varied` (broadcast over the batch), the straight one elsewhere."""
+        return ApproachVariation(
+            bow=jnp.where(varied, self.bow, 0.0), pace=jnp.where(varied, self.pace, 1.0)
+        )
+
 
 def approach_pose(
     retreat: jax.Array,
