@@ -1,12 +1,21 @@
 #!/usr/bin/env bash
-# Issue 19's 40-seed study end to end, resumable across stops (docs/RESULTS.md, "The 40-seed study"):
-#   bash analysis/study40.sh train                       # train.py --frameworks all --seeds 40 (resumes runs/NAME)
+# Issue 19's 40-seed study end to end (docs/RESULTS.md, "The 40-seed study"):
+#   bash analysis/study40.sh part FRAMEWORK              # one framework x 40 seeds (resumes), then collected
+#   bash analysis/study40.sh status                      # which parts are collected
+#   bash analysis/study40.sh train                       # or the whole study as one run (resumes runs/NAME)
 #   FRESH_SEED=<never used> bash analysis/study40.sh eval  # every model and the zero action on three suites
+# In parts: a CPU session here stops after 3 h, and its work tree (runs/, ignored) is not always
+# there for the next, while one framework's 40 models train in about 2 h. A part trains
+# runs/NAME-parts/FRAMEWORK and, once finished, `python -m mjxgrasp.train.parts collect` keeps
+# its actors (results/NAME/eval-suite/actors), gzipped episode logs and TensorBoard scalars
+# (results/NAME/training) for committing. The parts hold the models one run of the whole study
+# trains, bit for bit (tests/test_study.py::test_a_study_trained_in_parts_holds_the_same_models_as_one_run).
 # NAME (default study-40) names runs/NAME and results/NAME; CONFIG (default configs/long-run.toml:
 # the thesis's settings, chunked for a machine that stops) is the run's config file. eval writes
-# results/NAME/eval-{suite,paper,fresh} (the suite's with exported actors) and the zero action's
-# results/NAME/baselines/scripted-{suite,paper,fresh}; the fresh suite is drawn from FRESH_SEED
-# (eval.py --suite-seed), a seed chosen after the models are final.
+# results/NAME/eval-{suite,paper,fresh} and the zero action's results/NAME/baselines/scripted-{suite,
+# paper,fresh}; the fresh suite is drawn from FRESH_SEED (eval.py --suite-seed), a seed chosen after
+# the models are final. It evaluates the collected parts (eval.py --actors) where there are any,
+# otherwise the whole run (exporting its actors).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 name=${NAME:-study-40}
@@ -14,25 +23,50 @@ config=${CONFIG:-configs/long-run.toml}
 run=runs/$name
 results=results/$name
 paper=../shared/reference/paper_test_cases.csv
+py=.venv/bin/python
+usage() {
+    echo "usage: bash analysis/study40.sh part FRAMEWORK | status | train | eval" >&2
+    exit 2
+}
 case ${1:-} in
+part)
+    framework=${2:-}
+    [[ -n $framework ]] || usage
+    part=runs/$name-parts/$framework
+    resume=()
+    [[ -f $part/checkpoint.npz ]] && resume=(--resume)
+    $py train.py --frameworks "$framework" --seeds 40 --config "$config" --out "$part" "${resume[@]}"
+    $py -m mjxgrasp.train.parts collect "$part" "$results"
+    ;;
+status)
+    $py -m mjxgrasp.train.parts status "$results"
+    ;;
 train)
     resume=()
     [[ -f $run/checkpoint.npz ]] && resume=(--resume)
-    .venv/bin/python train.py --frameworks all --seeds 40 --config "$config" --out "$run" \
-        "${resume[@]}"
+    $py train.py --frameworks all --seeds 40 --config "$config" --out "$run" "${resume[@]}"
     ;;
 eval)
     [[ -n ${FRESH_SEED:-} ]] || { echo "set FRESH_SEED to a seed no suite has used" >&2; exit 2; }
-    .venv/bin/python eval.py --run "$run" --out "$results/eval-suite" --export --force --no-progress
-    .venv/bin/python eval.py --run "$run" --cases "$paper" --out "$results/eval-paper" --force --no-progress
-    .venv/bin/python eval.py --run "$run" --suite-seed "$FRESH_SEED" --out "$results/eval-fresh" --force --no-progress
+    if [[ -d $results/training/runs ]]; then
+        models=(--actors "$results/eval-suite/actors")
+        export=()
+    else
+        models=(--run "$run")
+        export=(--export)
+    fi
+    $py eval.py "${models[@]}" --out "$results/eval-suite" "${export[@]}" --force --no-progress
+    $py eval.py "${models[@]}" --cases "$paper" --out "$results/eval-paper" --force --no-progress
+    $py eval.py "${models[@]}" --suite-seed "$FRESH_SEED" --out "$results/eval-fresh" --force --no-progress
+    if [[ -d $results/training/runs ]]; then
+        $py -m mjxgrasp.train.parts curves "$results" "$results/eval-suite/training_curves.png"
+    fi
     base=$results/baselines
-    .venv/bin/python eval.py --policy scripted --out "$base/scripted-suite" --force --no-progress
-    .venv/bin/python eval.py --policy scripted --cases "$paper" --out "$base/scripted-paper" --force --no-progress
-    .venv/bin/python eval.py --policy scripted --suite-seed "$FRESH_SEED" --out "$base/scripted-fresh" --force --no-progress
+    $py eval.py --policy scripted --out "$base/scripted-suite" --force --no-progress
+    $py eval.py --policy scripted --cases "$paper" --out "$base/scripted-paper" --force --no-progress
+    $py eval.py --policy scripted --suite-seed "$FRESH_SEED" --out "$base/scripted-fresh" --force --no-progress
     ;;
 *)
-    echo "usage: bash analysis/study40.sh train|eval" >&2
-    exit 2
+    usage
     ;;
 esac

@@ -58,6 +58,7 @@ def test_framework_names_and_groups():
     [
         (["--frameworks", "nope"], "unknown framework 'nope'"),
         (["--seeds", "0"], "seeds must be an integer >= 1"),
+        (["--first-seed", "-1"], "first_seed must be an integer >= 0"),
         (["--config", "missing.toml"], "config file not found"),
         (["--preset", "huge"], "invalid choice"),
     ],
@@ -67,6 +68,13 @@ def test_cli_rejects_bad_arguments_with_what_is_valid(argv, message, capsys):
         cli.main(argv)
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_first_seed_flag_sets_the_seed_range(tmp_path):
+    argv = ["--frameworks", "eps-full", "--seeds", "20", "--first-seed", "20"]
+    argv += ["--out", str(tmp_path / "run")]
+    config = cli.config_from_args(cli.build_parser().parse_args(argv), argv)
+    assert (config.frameworks, config.first_seed, config.seeds) == (("eps-full",), 20, 20)
 
 
 def test_config_files_are_validated(tmp_path):
@@ -277,6 +285,43 @@ np.savez("out.npz", *[np.asarray(x) for x in jax.tree_util.tree_leaves(states[0]
 """
 
 
+def test_a_study_trained_in_parts_holds_the_same_models_as_one_run():
+    """A model's training depends only on its framework and seed (its key is the seed), so a
+    study too long for one sitting can be trained in parts: a run of one framework trains its
+    models bit for bit as a run of several does (the same seeds: the same batch of models). A
+    run of a seed range (train.py --first-seed S) starts its models from the same states to
+    float rounding (a batch of another size rounds differently, already in the reset), and
+    contacts can amplify that along training, as between two machines."""
+    whole = dataclasses.replace(TINY, frameworks=("epsdelta-none", "epsdelta-binary"))
+    one_framework = TINY  # epsdelta-none, seeds 0 and 1
+    later_seed = dataclasses.replace(TINY, frameworks=("epsdelta-binary",), first_seed=1, seeds=1)
+    started, trained = {}, {}
+    for name, config in (("whole", whole), ("one", one_framework), ("later", later_seed)):
+        study = Study(config, "unused", engines=ENGINES)
+        states = study.init_states()
+        started[name] = {g.framework: s for g, s in zip(study.groups, states, strict=True)}
+        if name == "later":
+            continue
+        for _ in range(2):
+            states, _ = study.chunk_fn(1)(states)
+        trained[name] = {g.framework: s for g, s in zip(study.groups, states, strict=True)}
+    for a, b in zip(
+        _leaves(trained["whole"]["epsdelta-none"]),
+        _leaves(trained["one"]["epsdelta-none"]),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(
+        _leaves(started["whole"]["epsdelta-binary"]),
+        _leaves(started["later"]["epsdelta-binary"]),
+        strict=True,
+    ):
+        np.testing.assert_allclose(a[1:], b, rtol=1e-5, atol=1e-6)
+    # the parts are not copies of each other: the two seeds of a framework differ
+    actor = jax.tree_util.tree_leaves(trained["whole"]["epsdelta-binary"].learner.actor)[0]
+    assert not np.allclose(np.asarray(actor[0]), np.asarray(actor[1]))
+
+
 def test_models_sharded_over_two_devices_give_the_same_result(tmp_path):
     """The model axis split over 2 (forced host) devices (Study.chunk_fn's shard_map: one
     MuJoCo C call per device) trains exactly as on one device."""
@@ -394,25 +439,98 @@ def test_eval_cli_refuses_abbreviated_flags():
         eval_cli.build_parser().parse_args(["--polic", "scripted"])
 
 
-def test_sigterm_acts_as_ctrl_c_inside_the_driver_loop():
-    """SIGTERM raises KeyboardInterrupt inside the block (the driver then saves the last
-    completed chunk, as on Ctrl-C); a second SIGTERM is ignored while that save runs; the
-    previous handler is back afterwards. (Python runs the handler in this thread right after
+def test_stop_signals_are_recorded_and_answered_by_the_driver_not_raised():
+    """SIGTERM and a first Ctrl-C only record a stop request (no exception where the main thread
+    happens to be); a second SIGTERM is recorded like the first, a Ctrl-C after a request raises
+    at once; an ignored SIGINT (a nohup background job, a pytest-xdist worker) stays ignored;
+    the previous handlers are back afterwards. (Python runs a handler in this thread before
     os.kill returns.)"""
-    import os
     import signal
 
-    from mjxgrasp.train.study import sigterm_as_interrupt
+    from mjxgrasp.train.study import StopRequests
 
-    before = signal.getsignal(signal.SIGTERM)
-    with pytest.raises(KeyboardInterrupt), sigterm_as_interrupt():
-        os.kill(os.getpid(), signal.SIGTERM)
-    with sigterm_as_interrupt():
-        with pytest.raises(KeyboardInterrupt):
-            os.kill(os.getpid(), signal.SIGTERM)
-        assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
-        os.kill(os.getpid(), signal.SIGTERM)  # ignored: no exception, the process lives on
-    assert signal.getsignal(signal.SIGTERM) == before
+    original = signal.getsignal(signal.SIGINT)
+    try:
+        for sigint in (signal.default_int_handler, signal.SIG_IGN):
+            signal.signal(signal.SIGINT, sigint)
+            before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+            with StopRequests() as stop:
+                assert stop.requested is None
+                assert signal.getsignal(signal.SIGTERM) is not before[signal.SIGTERM]
+                os.kill(os.getpid(), signal.SIGTERM)
+                assert stop.requested == "SIGTERM"
+                os.kill(os.getpid(), signal.SIGTERM)
+                assert stop.requested == "SIGTERM"
+                if sigint is signal.SIG_IGN:
+                    assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+                    os.kill(os.getpid(), signal.SIGINT)  # ignored: no exception
+                else:
+                    with pytest.raises(KeyboardInterrupt, match="SIGINT again"):
+                        os.kill(os.getpid(), signal.SIGINT)
+            assert {s: signal.getsignal(s) for s in before} == before
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        with StopRequests() as stop:
+            os.kill(os.getpid(), signal.SIGINT)
+            assert stop.requested == "SIGINT"
+            with pytest.raises(KeyboardInterrupt, match="SIGINT again"):
+                os.kill(os.getpid(), signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, original)
+
+
+def test_sigterm_inside_a_gc_callback_during_a_chunk_stops_the_run_with_a_checkpoint(
+    tmp_path, monkeypatch
+):
+    """SIGTERM delivered while a gc callback runs inside the first chunk (where jax's own gc
+    callback once swallowed the KeyboardInterrupt a raising handler made, and the run went on
+    with SIGTERM ignored): the driver stops after that chunk, saves it although no checkpoint
+    was due, and the resumed run equals the straight one."""
+    import gc
+    import signal
+
+    config = dataclasses.replace(TINY, checkpoint_every=5)
+    straight = tmp_path / "straight"
+    run_study(config, str(straight), progress=False, engines=ENGINES)
+    final, _ = Study(config, str(straight), engines=ENGINES).restore()
+    chunk_fn = Study.chunk_fn
+    calls = []
+
+    def signalled_chunk_fn(self, n_iters):
+        compiled = chunk_fn(self, n_iters)
+
+        def run(states):
+            calls.append(n_iters)
+            if len(calls) == 1:
+
+                def send_sigterm(phase, info):
+                    if phase == "start":
+                        os.kill(os.getpid(), signal.SIGTERM)
+
+                gc.callbacks.append(send_sigterm)
+                try:
+                    gc.collect()
+                finally:
+                    gc.callbacks.remove(send_sigterm)
+            return compiled(states)
+
+        return run
+
+    monkeypatch.setattr(Study, "chunk_fn", signalled_chunk_fn)
+    run = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM"):
+        run_study(config, str(run), progress=False, engines=ENGINES)
+    assert calls == [1]
+    assert load_meta(run / "checkpoint.npz")["iterations_done"] == 1
+    monkeypatch.setattr(Study, "chunk_fn", chunk_fn)
+    assert (
+        run_study(config, str(run), resume=True, progress=False, engines=ENGINES)["iterations"] == 2
+    )
+    again, _ = Study(config, str(run), engines=ENGINES).restore()
+    for a, b in zip(_leaves(final), _leaves(again), strict=True):
+        np.testing.assert_array_equal(a, b)
+    for seed in (0, 1):
+        log = f"logs/epsdelta-none/seed_{seed:03d}.csv"
+        assert (run / log).read_text() == (straight / log).read_text()
 
 
 def test_checkpoint_write_removes_killed_writers_temporaries_and_is_world_readable(tmp_path):
@@ -481,3 +599,59 @@ def test_bad_config_values_name_the_key_the_value_and_what_is_valid(
         cli.main(["--config", str(path)])
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_a_finished_part_is_collected_into_the_results_folder(tmp_path, capsys):
+    """mjxgrasp.train.parts: an unfinished run is refused with its progress; a finished one
+    leaves actors that evaluate as the run's, gzipped logs that give the run's training curves,
+    the same bytes when collected again; a part with other settings is refused by name."""
+    from mjxgrasp.evaluate import export
+    from mjxgrasp.evaluate.plots import training_curves
+    from mjxgrasp.train import parts
+
+    run, results = tmp_path / "run", tmp_path / "results"
+    study = Study(TINY, str(run), engines=ENGINES)
+    study.write_config()
+    states, logs = study.chunk_fn(1)(study.init_states())
+    study.logs.write(logs, 0)
+    study.save(states, 1)
+    with pytest.raises(ValueError, match="1 of 2 iterations"):
+        parts.collect(str(run), str(results))
+    run_study(TINY, str(run), resume=True, progress=False, engines=ENGINES)
+    summary = parts.collect(str(run), str(results))
+    assert (summary["frameworks"], summary["seeds"], summary["iterations"]) == (
+        ["epsdelta-none"],
+        2,
+        2,
+    )
+    trained = export.load_run_actors(run)["epsdelta-none"]
+    seeds, params = export.load_exported_actors(results / "eval-suite" / "actors")["epsdelta-none"]
+    np.testing.assert_array_equal(seeds, [0, 1])
+    for a, b in zip(_leaves(trained[1]), _leaves(params), strict=True):
+        np.testing.assert_array_equal(a, b)
+    from_run, from_results = training_curves(run), training_curves(results / "training")
+    assert list(from_results) == ["epsdelta-none"]
+    for name, values in from_run["epsdelta-none"].items():
+        np.testing.assert_array_equal(values, from_results["epsdelta-none"][name])
+    log = results / "training" / "logs" / "epsdelta-none" / "seed_000.csv.gz"
+    before = log.read_bytes()
+    parts.collect(str(run), str(results))
+    assert log.read_bytes() == before
+    assert parts.status(str(results), "epsdelta-none,epsdelta-binary", seeds=2) == {
+        "collected": ["epsdelta-none"],
+        "missing": ["epsdelta-binary"],
+        "other_seeds": [],
+    }
+    record = json.loads((results / "training" / "runs" / "epsdelta-none.json").read_text())
+    record["config"]["steps"] = 999
+    (results / "training" / "runs" / "epsdelta-binary.json").write_text(json.dumps(record))
+    with pytest.raises(ValueError, match="steps"):
+        parts.collect(str(run), str(results))
+    argv = ["status", str(results), "--frameworks", "epsdelta-none", "--seeds", "2"]
+    assert parts.main(argv) == 0
+    assert "collected: epsdelta-none" in capsys.readouterr().out
+    png = tmp_path / "curves.png"
+    assert parts.main(["curves", str(results), str(png)]) == 0
+    assert png.read_bytes().startswith(b"\x89PNG")
+    assert parts.main(["collect", str(tmp_path / "nothing"), str(results)]) == 2
+    assert "no config.json" in capsys.readouterr().err

@@ -10,6 +10,7 @@ restyle or embed; close it when done); each `plot_*` function writes that figure
 from __future__ import annotations
 
 import csv
+import gzip
 import os
 import pathlib
 from collections.abc import Mapping
@@ -313,8 +314,10 @@ def plot_success_vs_mass(table: Table, path: str | os.PathLike, bins: int = 5) -
 
 
 def _read_log(path: pathlib.Path) -> dict[str, np.ndarray]:
-    """The curve columns of one training-log CSV as float arrays (one entry per episode)."""
-    with open(path, newline="") as f:
+    """The curve columns of one training-log CSV (or gzipped CSV, as a study trained in parts
+    keeps them: mjxgrasp.train.parts) as float arrays (one entry per episode)."""
+    opener = gzip.open if path.suffix == ".gz" else open
+    with opener(path, "rt", newline="") as f:
         reader = csv.reader(f)
         header = next(reader, None)
         if header is None:
@@ -347,7 +350,8 @@ def trailing_mean(x: np.ndarray, window: int) -> np.ndarray:
 def training_curves(
     run_dir: str | os.PathLike, window: int = 30
 ) -> dict[str, dict[str, np.ndarray]]:
-    """Smoothed training curves per framework from ``run_dir/logs/<framework>/seed_*.csv``.
+    """Smoothed training curves per framework from ``run_dir/logs/<framework>/seed_*.csv`` (or
+    ``seed_*.csv.gz``).
 
     Per seed: a trailing moving average over ``window`` episodes (fewer for the first ones); the
     seeds are truncated to the shortest seed's episode count, then averaged. Returns framework ->
@@ -359,9 +363,20 @@ def training_curves(
     logs = pathlib.Path(run_dir) / "logs"
     if not logs.is_dir():
         raise FileNotFoundError(f"no training-log folder {logs} (expected RUN/logs/<framework>/)")
-    files = {d.name: sorted(d.glob("seed_*.csv")) for d in sorted(logs.iterdir()) if d.is_dir()}
+    files = {
+        d.name: sorted([*d.glob("seed_*.csv"), *d.glob("seed_*.csv.gz")])
+        for d in sorted(logs.iterdir())
+        if d.is_dir()
+    }
     if not any(files.values()):
-        raise FileNotFoundError(f"no seed_*.csv training logs under {logs}/<framework>/")
+        raise FileNotFoundError(f"no seed_*.csv(.gz) training logs under {logs}/<framework>/")
+    for fw, paths in files.items():
+        names = [p.name.removesuffix(".gz") for p in paths]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ValueError(
+                f"{logs / fw} holds {twice} both plain and gzipped: keep one of each seed's log"
+            )
     curves: dict[str, dict[str, np.ndarray]] = {}
     for fw, paths in files.items():
         seeds = [log for log in map(_read_log, paths) if len(log[CURVE_NAMES[0]]) > 0]

@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         epilog=(
             "Precedence: --preset, then --config, then the flags given here. Settings only a "
-            "TOML file (--config) sets: first_seed, chunk_iters, checkpoint_every, "
+            "TOML file (--config) sets: chunk_iters, checkpoint_every, "
             "learning_starts, train_freq, reset_pool, buffer_size and the sections [env], "
             "[env.scene], [env.rewards], [env.bounds], [env.ranges], [sac]; configs/study.toml "
             "lists every one with its default and meaning. --resume continues the run in --out "
@@ -45,6 +45,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--frameworks", default="all", help="framework names or groups, comma-separated"
     )
     parser.add_argument("--seeds", type=int, default=DEFAULTS.seeds, help="models per framework")
+    parser.add_argument(
+        "--first-seed",
+        type=int,
+        default=DEFAULTS.first_seed,
+        help="seeds first-seed .. first-seed + seeds - 1 (a model's key is its seed: a seed "
+        "range trained apart starts as in one run, to float rounding)",
+    )
     parser.add_argument(
         "--steps", type=int, default=DEFAULTS.steps, help="environment steps per model"
     )
@@ -66,6 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
 _FLAG_FIELDS = (
     ("--frameworks", "frameworks"),
     ("--seeds", "seeds"),
+    ("--first-seed", "first_seed"),
     ("--steps", "steps"),
     ("--envs-per-model", "envs_per_model"),
     ("--physics", "physics"),

@@ -16,10 +16,10 @@ import json
 import math
 import os
 import signal
+import sys
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import jax
@@ -233,25 +233,52 @@ def state_added_since(version: int) -> Callable[[str], bool] | None:
     return lambda leaf_name: leaf_name.endswith(endings)
 
 
-@contextmanager
-def sigterm_as_interrupt() -> Iterator[None]:
-    """Inside the block SIGTERM (a closing shell, `kill`, a scheduler's stop) acts as Ctrl-C:
-    the driver saves the last completed chunk and exits, so a run can be carried across stops
-    with --resume. The previous handler comes back after the block (main thread only)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
+class StopRequested(KeyboardInterrupt):
+    """The driver stopped at a chunk's end on SIGTERM or Ctrl-C, after saving a checkpoint (a
+    KeyboardInterrupt, so callers that handle Ctrl-C handle it too)."""
 
-    def interrupt(signum, frame):
-        # a second SIGTERM must not cut short the checkpoint that the first one asks for
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        raise KeyboardInterrupt(f"signal {signum}")
 
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+class StopRequests:
+    """SIGTERM and Ctrl-C (SIGINT) recorded as a request to stop, answered by the driver at the
+    end of the chunk that is running.
+
+    The handlers only record the signal: an exception raised from a signal handler lands
+    wherever the main thread happens to be, and where that is a gc callback (jax registers one)
+    Python prints it and drops it, so the run went on with the signal lost. A second Ctrl-C
+    raises KeyboardInterrupt at once (the last checkpoint stays: saves are atomic); a second
+    SIGTERM is recorded like the first, so a scheduler's repeated stop does not cut the save
+    short. A SIGINT that is ignored when the block starts (a background job under nohup) stays
+    ignored. Main thread only; elsewhere nothing is installed and `requested` stays None."""
+
+    def __init__(self) -> None:
+        self.requested: str | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        name = signal.Signals(signum).name
+        if self.requested is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt(f"{name} again")
+        if self.requested is None:
+            self.requested = name
+            again = " (Ctrl-C again stops at once)" if signum == signal.SIGINT else ""
+            print(
+                f"\n{name}: stopping after the running chunk, with a checkpoint{again}",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    def __enter__(self) -> StopRequests:
+        if threading.current_thread() is threading.main_thread():
+            for signum in (signal.SIGTERM, signal.SIGINT):
+                if signal.getsignal(signum) is signal.SIG_IGN and signum == signal.SIGINT:
+                    continue
+                self._previous[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for signum, previous in self._previous.items():
+            signal.signal(signum, previous)
+        self._previous.clear()
 
 
 def run_study(
@@ -297,7 +324,8 @@ def run_study(
     episodes = successes = 0
     chunks = 0
     started = time.time()
-    with sigterm_as_interrupt(), mujoco_log_to(os.path.join(out, "mujoco.log")) as mj_log:
+    saved_at = done if resume else None
+    with StopRequests() as stop, mujoco_log_to(os.path.join(out, "mujoco.log")) as mj_log:
         try:
             while done < total:
                 n = min(config.chunk_iters, total - done)
@@ -319,6 +347,7 @@ def run_study(
                 successes += summary["successes"]
                 if chunks % config.checkpoint_every == 0 or done == total:
                     study.save(states, done)
+                    saved_at = done
                 if bar is not None:
                     if chunks == 1:
                         # the first chunk includes the compile: restart the clock after it, so
@@ -330,8 +359,11 @@ def run_study(
                         bar.update(n)
                     rate = summary["successes"] / max(summary["episodes"], 1)
                     bar.set_postfix(episodes=episodes, last_chunk_success=f"{rate:.2f}")
+                if stop.requested is not None and done < total:
+                    raise StopRequested(stop.requested)
         except KeyboardInterrupt:
-            study.save(states, done)
+            if saved_at != done:
+                study.save(states, done)
             if bar is not None:
                 bar.close()
             print(

@@ -1,0 +1,208 @@
+"""A study trained in parts: one run per framework (train.py --frameworks X), each collected into
+one results folder when it finishes.
+
+A model's training depends only on its framework and seed, so the parts hold the same models as
+one run of the whole study (bit for bit at the same seeds: tests/test_study.py). A part's
+checkpoint (hundreds of MB with its replay buffers) stays on the machine that trained it; what
+`collect` keeps is what the study's evaluation and report need, small enough to commit:
+
+    RESULTS/eval-suite/actors/<framework>/seed_NNN.npz  the exported actors (eval.py --actors)
+    RESULTS/training/logs/<framework>/seed_NNN.csv.gz   episode logs (evaluate.plots.training_curves)
+    RESULTS/training/tensorboard/<framework>/           the run's TensorBoard scalars
+    RESULTS/training/runs/<framework>.json              the run's config.json and iterations done
+
+Command line::
+
+    python -m mjxgrasp.train.parts collect RUN RESULTS
+    python -m mjxgrasp.train.parts status RESULTS --frameworks all --seeds 40
+    python -m mjxgrasp.train.parts curves RESULTS OUT.png   # the collected parts' training curves
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import os
+import re
+import shutil
+import sys
+import tempfile
+from typing import Any
+
+from mjxgrasp.evaluate import export
+from mjxgrasp.train.checkpoint import load_meta
+from mjxgrasp.train.config import StudyConfig, config_from_saved, load_run_config
+from mjxgrasp.train.frameworks import parse_frameworks
+from mjxgrasp.train.study import CHECKPOINT
+
+ACTORS = os.path.join("eval-suite", "actors")
+TRAINING = "training"
+_LOG_FILE = re.compile(r"seed_(\d+)\.csv")
+
+
+def _atomic_write(path: str, data: bytes) -> None:
+    folder = os.path.dirname(path)
+    os.makedirs(folder, exist_ok=True)
+    handle, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-")
+    try:
+        with os.fdopen(handle, "wb") as out:
+            out.write(data)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def _part_records(results_dir: str) -> dict[str, dict[str, Any]]:
+    """framework -> its collected run's record (RESULTS/training/runs/<framework>.json)."""
+    folder = os.path.join(results_dir, TRAINING, "runs")
+    records = {}
+    for name in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
+        if name.endswith(".json"):
+            with open(os.path.join(folder, name)) as handle:
+                records[name.removesuffix(".json")] = json.load(handle)
+    return records
+
+
+def _settings_apart_from_frameworks(config: StudyConfig) -> dict[str, Any]:
+    settings = config.fingerprinted()
+    settings.pop("frameworks")
+    return settings
+
+
+def _first_difference(a: Any, b: Any, where: str = "") -> str | None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in sorted(set(a) | set(b)):
+            found = _first_difference(a.get(key), b.get(key), f"{where}.{key}" if where else key)
+            if found:
+                return found
+        return None
+    return None if a == b else f"{where} ({a!r} vs {b!r})"
+
+
+def collect(run_dir: str, results_dir: str) -> dict[str, Any]:
+    """Copy a finished part's actors, logs, TensorBoard scalars and config into `results_dir`.
+
+    Raises FileNotFoundError for a run without config.json or checkpoint, ValueError for a run
+    that has not finished (naming its progress and how to continue it) and for a part trained
+    with other settings than the parts already collected (naming a setting that differs; only
+    the frameworks may differ). Every file is written atomically; collecting a part again
+    replaces its files. Returns {"frameworks", "seeds", "iterations", "files"}.
+    """
+    config = load_run_config(run_dir)
+    checkpoint = os.path.join(run_dir, CHECKPOINT)
+    if not os.path.isfile(checkpoint):
+        raise FileNotFoundError(f"{run_dir} has no {CHECKPOINT}: it has not trained yet")
+    total = config.train_config().num_iters
+    done = int(load_meta(checkpoint)["iterations_done"])
+    if done != total:
+        raise ValueError(
+            f"{run_dir} has not finished: {done} of {total} iterations; continue it with "
+            f"`python train.py --out {run_dir} --resume`, then collect it"
+        )
+    mine = _settings_apart_from_frameworks(config)
+    for framework, record in _part_records(results_dir).items():
+        if framework in config.frameworks:
+            continue
+        other = config_from_saved(record["config"])
+        difference = _first_difference(_settings_apart_from_frameworks(other), mine)
+        if difference:
+            raise ValueError(
+                f"{run_dir} was trained with other settings than the part {framework!r} already "
+                f"in {results_dir}: {difference}; collect it into another results folder"
+            )
+    files = export.export_actors(
+        export.load_run_actors(run_dir),
+        os.path.join(results_dir, ACTORS),
+        export.run_metadata(run_dir),
+    )
+    training = os.path.join(results_dir, TRAINING)
+    with open(os.path.join(run_dir, "config.json")) as handle:
+        saved = json.load(handle)
+    for framework in config.frameworks:
+        logs = os.path.join(run_dir, "logs", framework)
+        for name in sorted(os.listdir(logs)):
+            if _LOG_FILE.fullmatch(name):
+                with open(os.path.join(logs, name), "rb") as handle:
+                    # mtime 0: the same log gives the same bytes (no churn in version control)
+                    data = gzip.compress(handle.read(), mtime=0)
+                target = os.path.join(training, "logs", framework, name + ".gz")
+                _atomic_write(target, data)
+                files.append(target)
+        board = os.path.join(run_dir, "tensorboard", framework)
+        if os.path.isdir(board):
+            target = os.path.join(training, "tensorboard", framework)
+            shutil.rmtree(target, ignore_errors=True)
+            shutil.copytree(board, target)
+            files.append(target)
+        record = {**saved, "iterations_done": done, "source_run": os.path.abspath(run_dir)}
+        target = os.path.join(training, "runs", f"{framework}.json")
+        _atomic_write(target, (json.dumps(record, indent=2) + "\n").encode())
+        files.append(target)
+    return {
+        "frameworks": list(config.frameworks),
+        "seeds": config.seeds,
+        "iterations": done,
+        "files": files,
+    }
+
+
+def status(results_dir: str, frameworks: str = "all", seeds: int = 40) -> dict[str, list[str]]:
+    """Which of `frameworks` have a collected part of `seeds` models in `results_dir`:
+    {"collected": [...], "missing": [...], "other_seeds": [...]}."""
+    records = _part_records(results_dir)
+    out: dict[str, list[str]] = {"collected": [], "missing": [], "other_seeds": []}
+    for framework in parse_frameworks(frameworks):
+        if framework not in records:
+            out["missing"].append(framework)
+        elif config_from_saved(records[framework]["config"]).seeds != seeds:
+            out["other_seeds"].append(framework)
+        else:
+            out["collected"].append(framework)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: `collect RUN RESULTS`, `status RESULTS` or `curves RESULTS OUT.png`."""
+    parser = argparse.ArgumentParser(
+        prog="python -m mjxgrasp.train.parts", description=__doc__.split("\n")[0]
+    )
+    commands = parser.add_subparsers(dest="command", required=True)
+    collect_parser = commands.add_parser("collect", help="collect a finished part")
+    collect_parser.add_argument("run_dir", help="the part's training run folder")
+    collect_parser.add_argument("results_dir", help="the study's results folder")
+    status_parser = commands.add_parser("status", help="which parts are collected")
+    status_parser.add_argument("results_dir")
+    status_parser.add_argument("--frameworks", default="all")
+    status_parser.add_argument("--seeds", type=int, default=40)
+    curves_parser = commands.add_parser("curves", help="plot the collected training curves")
+    curves_parser.add_argument("results_dir")
+    curves_parser.add_argument("png", help="the PNG to write")
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "collect":
+            summary = collect(args.run_dir, args.results_dir)
+            print(
+                f"collected {', '.join(summary['frameworks'])} ({summary['seeds']} seeds, "
+                f"{summary['iterations']} iterations) into {args.results_dir}"
+            )
+        elif args.command == "curves":
+            from mjxgrasp.evaluate.plots import plot_training_curves
+
+            path = plot_training_curves(os.path.join(args.results_dir, TRAINING), args.png)
+            print(f"wrote {path}")
+        else:
+            found = status(args.results_dir, args.frameworks, args.seeds)
+            for key, names in found.items():
+                print(f"{key}: {' '.join(names) if names else '-'}")
+    except (FileNotFoundError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
