@@ -171,9 +171,17 @@ def goal_lines(run: dict) -> list[str]:
         "- epsdelta-full at the goal of "
         + " / ".join(f"{goal[g]:.0f}" for g in OBJECTS)
         + " % (cuboid / cylinder / sphere): "
-        + ", ".join(f"{g} {'met' if met[g] else 'not met'}" for g in OBJECTS)
+        + ", ".join(
+            # two decimals: a rate shown as 75.0 may be 74.97 and miss the goal
+            f"{g} {_exact(f['success'][g]['mean'])} {'met' if met[g] else 'not met'}"
+            for g in OBJECTS
+        )
     )
     return out
+
+
+def _exact(mean: float | None) -> str:
+    return "(no cases)" if mean is None else f"{100 * mean:.2f} %"
 
 
 def build(results: str, base: str, per_case: bool = False) -> str:
