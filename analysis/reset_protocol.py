@@ -20,7 +20,6 @@ import dataclasses
 import os
 import time
 
-import jax
 import numpy as np
 
 from mjxgrasp.env import cases as case_lib
@@ -37,17 +36,19 @@ PROTOCOLS = {
 
 def protocol_outcome(config: EnvConfig, cases: case_lib.GraspCase) -> dict[str, np.ndarray]:
     """Per case: reset tries, still knocked over, held by the zero action."""
-    env = runner.case_env(config, cases, physics="c")
-    start = jax.jit(lambda key: runner.start_states(env, cases, key))(runner.eval_key())
     group = runner.ModelGroup("scripted", np.arange(1), config, None)
     (evaluate,) = runner.make_evaluator(
-        [group], cases, runner.zero_policy, "c", columns=("sustained_holding",)
+        [group],
+        cases,
+        runner.zero_policy,
+        "c",
+        columns=("sustained_holding", "reset_unstable", "reset_tries"),
     )
-    held = np.asarray(evaluate(runner.eval_key())["sustained_holding"])[0] > 0.5
+    outcome = {k: np.asarray(v)[0] for k, v in evaluate(runner.eval_key()).items()}
     return {
-        "tries": np.asarray(start.info["reset_tries"]),
-        "unstable": np.asarray(start.info["reset_unstable"]),
-        "held": held,
+        "tries": outcome["reset_tries"].astype(int),
+        "unstable": outcome["reset_unstable"] > 0.5,
+        "held": outcome["sustained_holding"] > 0.5,
     }
 
 

@@ -1,6 +1,7 @@
 """eval.py end to end: train 2 frameworks x 2 seeds briefly, test them on 16 cases, and check that
 every output exists and agrees with the others; the statistics against scipy; bad input."""
 
+import csv
 import json
 import os
 import shlex
@@ -197,6 +198,18 @@ def test_eval_writes_every_output_and_they_agree(evaluated, small_suite):
     np.testing.assert_array_equal(
         table["case_letter"][first], case_lib.case_letter(cases.trans_l2_error)
     )
+    tries = table["reset_tries"]
+    assert tries.min() >= 1 and np.all(tries == np.round(tries))
+    # a cases.csv written before reset_tries existed still reads, with NaN there
+    with open(os.path.join(evaluated, "cases.csv"), newline="") as handle:
+        rows = list(csv.reader(handle))
+    drop = rows[0].index("reset_tries")
+    older = os.path.join(os.path.dirname(evaluated), "older-cases.csv")
+    with open(older, "w", newline="") as handle:
+        csv.writer(handle).writerows([r[:drop] + r[drop + 1 :] for r in rows])
+    old = report.read_cases_csv(older)
+    assert np.all(np.isnan(old["reset_tries"]))
+    np.testing.assert_array_equal(old["sustained_holding"], table["sustained_holding"])
     with open(os.path.join(evaluated, "summary.json")) as handle:
         summary = json.load(handle)
     assert summary["meta"]["trained_steps"] == "99 of 99 per model"  # 3 iterations of 33
@@ -380,6 +393,8 @@ def test_start_states_are_the_evaluators(small_suite):
     start, final, ret = episodes(runner.eval_key())
     assert calls and calls[0] == (16,)
     np.testing.assert_array_equal(start.info["reset_unstable"], table["reset_unstable"] > 0)
+    np.testing.assert_array_equal(start.info["reset_tries"], table["reset_tries"])
+    assert table["reset_tries"].min() >= 1
     for column in ("sustained_lifting", "sustained_holding", "failed", "episode_length"):
         given = final.info["step" if column == "episode_length" else column][0]
         np.testing.assert_array_equal(np.asarray(given, np.float64), table[column], column)

@@ -33,6 +33,8 @@ from mjxgrasp.evaluate.stats import (
 GROUPS = (*OBJECT_TYPES, "all")
 STRING_COLUMNS = ("framework", "object_type", "case_letter")
 INT_COLUMNS = ("seed", "case_index")
+# outcome columns added after cases.csv files were first committed: an older file reads NaN there
+LATER_COLUMNS = ("reset_tries",)
 
 
 def write_cases_csv(table: dict[str, np.ndarray], path: str) -> None:
@@ -57,15 +59,20 @@ def write_cases_csv(table: dict[str, np.ndarray], path: str) -> None:
 
 
 def read_cases_csv(path: str) -> dict[str, np.ndarray]:
-    """The cases table back from cases.csv (strings, ints and floats as written)."""
+    """The cases table back from cases.csv (strings, ints and floats as written; a column of
+    LATER_COLUMNS that an older file lacks reads NaN)."""
     with open(path, newline="") as handle:
         reader = csv.DictReader(handle)
-        missing = [c for c in TABLE_COLUMNS if c not in (reader.fieldnames or [])]
+        found = reader.fieldnames or []
+        missing = [c for c in TABLE_COLUMNS if c not in found and c not in LATER_COLUMNS]
         if missing:
             raise ValueError(f"{path}: not a cases.csv of eval.py, missing columns {missing}")
         rows = list(reader)
     out = {}
     for c in TABLE_COLUMNS:
+        if c not in found:
+            out[c] = np.full(len(rows), np.nan)
+            continue
         values = [r[c] for r in rows]
         if c in STRING_COLUMNS:
             out[c] = np.array(values)
