@@ -36,15 +36,8 @@ PROTOCOLS = {
 
 def protocol_outcome(config: EnvConfig, cases: case_lib.GraspCase) -> dict[str, np.ndarray]:
     """Per case: reset tries, still knocked over, held by the zero action."""
-    group = runner.ModelGroup("scripted", np.arange(1), config, None)
-    (evaluate,) = runner.make_evaluator(
-        [group],
-        cases,
-        runner.zero_policy,
-        "c",
-        columns=("sustained_holding", "reset_unstable", "reset_tries"),
-    )
-    outcome = {k: np.asarray(v)[0] for k, v in evaluate(runner.eval_key()).items()}
+    columns = ("sustained_holding", "reset_unstable", "reset_tries")
+    outcome = runner.zero_action_outcomes(config, cases, columns)
     return {
         "tries": outcome["reset_tries"].astype(int),
         "unstable": outcome["reset_unstable"] > 0.5,

@@ -101,16 +101,9 @@ def main() -> None:
     config = env_overrides(args.env)
     kinds = [OBJECT_TYPES.index(t) for t in args.types]
     cases = draw_objects(np.random.default_rng(args.seed), kinds, args.objects, config.ranges)
-    group = runner.ModelGroup("scripted", np.arange(1), config, None)
     started = time.time()
-    (evaluate,) = runner.make_evaluator(
-        [group],
-        cases,
-        runner.zero_policy,
-        "c",
-        columns=("sustained_holding", "reset_unstable", "failed"),
-    )
-    outcome = {k: np.asarray(v)[0] for k, v in evaluate(runner.eval_key()).items()}
+    columns = ("sustained_holding", "reset_unstable", "failed")
+    outcome = runner.zero_action_outcomes(config, cases, columns)
     held = outcome["sustained_holding"] > 0.5
     print(
         f"# zero action, zero wrist error, {args.objects} objects per type, seed {args.seed} "

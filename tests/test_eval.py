@@ -16,6 +16,7 @@ from scipy import stats as scipy_stats
 from mjxgrasp import provenance
 from mjxgrasp.agent.networks import NetworkConfig, actor_apply, init_actor
 from mjxgrasp.env import cases as case_lib
+from mjxgrasp.env.grasp_env import EnvConfig
 from mjxgrasp.evaluate import cli, report, runner
 from mjxgrasp.evaluate.export import export_actors, load_run_actors, run_metadata
 from mjxgrasp.evaluate.numpy_actor import NumpyActor
@@ -279,6 +280,11 @@ def test_baselines_run_without_a_run(small_suite, tmp_path):
     assert os.path.getmtime(os.path.join(out, "cases.csv")) == before
     # the open-loop close-and-lift holds some boxes and cylinders (physics, not a constant)
     assert 0 < table["sustained_holding"].sum() < 16
+    # the analyses' shortcut to the zero action gives eval.py's episodes
+    columns = ("sustained_holding", "reset_tries")
+    zero = runner.zero_action_outcomes(EnvConfig(), case_lib.load_cases(small_suite), columns)
+    for column in columns:
+        np.testing.assert_array_equal(zero[column], table[column], err_msg=column)
     out = str(tmp_path / "random")
     argv = ["--policy", "random", "--seeds", "2", "--cases", small_suite, "--out", out]
     assert cli.main([*argv, "--no-plots"]) == 0

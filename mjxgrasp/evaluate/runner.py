@@ -145,6 +145,19 @@ def zero_policy(params: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
     return jnp.zeros((obs.shape[0], ACTION_SIZE))
 
 
+def zero_action_outcomes(
+    config: EnvConfig,
+    cases: case_lib.GraspCase,
+    columns: tuple[str, ...] = OUTCOME_COLUMNS,
+    physics: str = "c",
+) -> dict[str, np.ndarray]:
+    """The zero action's `columns` (of OUTCOME_COLUMNS) on every case under `config`, from
+    eval.py's key: column -> (cases,) array (what the protocol analyses compare settings by)."""
+    group = ModelGroup("scripted", np.arange(1), config, None)
+    (evaluate,) = make_evaluator([group], cases, zero_policy, physics, columns=columns)
+    return {k: np.asarray(v)[0] for k, v in evaluate(eval_key()).items()}
+
+
 def random_policy(params: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
     """The random baseline: uniform actions in [-1, 1] from the model's step key."""
     return jax.random.uniform(key, (obs.shape[0], ACTION_SIZE), minval=-1.0, maxval=1.0)
