@@ -40,10 +40,24 @@ EXPECTED = {
 }
 
 
-def _model_files() -> list[str]:
+# actors folders under results/ written since configs were versioned (their study_config has
+# a config_version): each file must rebuild the fingerprint it records
+VERSIONED = ("study-40/eval-suite",)
+
+
+def _all_model_files() -> list[str]:
     return sorted(
         glob.glob(os.path.join(RESULTS, "**", "actors", "*", "seed_*.npz"), recursive=True)
     )
+
+
+def _versioned(path: str) -> bool:
+    return "config_version" in numpy_actor.read_model_file(path)[2].get("study_config", {})
+
+
+def _model_files() -> list[str]:
+    """The exports written before configs were versioned."""
+    return [f for f in _all_model_files() if not _versioned(f)]
 
 
 def _folder(path: str) -> str:
@@ -56,6 +70,16 @@ def test_the_committed_exports_are_all_known():
     files = _model_files()
     assert len(files) == 160
     assert sorted({_folder(f) for f in files}) == sorted(EXPECTED)
+
+
+def test_the_versioned_exports_rebuild_the_fingerprints_they_record():
+    files = [f for f in _all_model_files() if _versioned(f)]
+    assert files, "no versioned export committed"
+    assert sorted({_folder(f) for f in files}) == sorted(VERSIONED)
+    for path in files:
+        meta = numpy_actor.read_model_file(path)[2]
+        assert 1 <= meta["study_config"]["config_version"] <= CONFIG_VERSION, path
+        assert config_from_saved(meta["study_config"]).fingerprint() == meta["fingerprint"], path
 
 
 def test_every_committed_model_file_rebuilds_the_config_its_run_trained():
