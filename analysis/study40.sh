@@ -48,7 +48,9 @@ train)
     ;;
 eval)
     [[ -n ${FRESH_SEED:-} ]] || { echo "set FRESH_SEED to a seed no suite has used" >&2; exit 2; }
-    if [[ -d $results/training/runs ]]; then
+    in_parts=false
+    [[ -d $results/training/runs ]] && in_parts=true
+    if $in_parts; then
         models=(--actors "$results/eval-suite/actors")
         export=()
     else
@@ -58,7 +60,7 @@ eval)
     $py eval.py "${models[@]}" --out "$results/eval-suite" "${export[@]}" --force --no-progress
     $py eval.py "${models[@]}" --cases "$paper" --out "$results/eval-paper" --force --no-progress
     $py eval.py "${models[@]}" --suite-seed "$FRESH_SEED" --out "$results/eval-fresh" --force --no-progress
-    if [[ -d $results/training/runs ]]; then
+    if $in_parts; then
         $py -m mjxgrasp.train.parts curves "$results" "$results/eval-suite/training_curves.png"
     fi
     base=$results/baselines

@@ -246,7 +246,7 @@ def _check_actor_params(framework: str, seeds: np.ndarray, params: Params) -> li
     return [(w.astype(np.float32), b.astype(np.float32)) for w, b in layers]
 
 
-def _atomic_write(path: str, write) -> None:
+def atomic_write(path: str, write) -> None:
     """`write(stream)` into a temporary file beside `path`, fsync, then rename over `path`."""
     directory = os.path.dirname(path)
     handle, temporary = tempfile.mkstemp(prefix=".export-", suffix=".tmp", dir=directory)
@@ -342,13 +342,13 @@ def export_actors(
             }
             arrays[numpy_actor.META_KEY] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
             path = os.path.join(folder, f"seed_{int(seed):03d}.npz")
-            _atomic_write(path, lambda stream, arrays=arrays: np.savez(stream, **arrays))
+            atomic_write(path, lambda stream, arrays=arrays: np.savez(stream, **arrays))
             paths.append(path)
     source = numpy_actor.__file__
     copy = os.path.join(out_dir, os.path.basename(source))
     with open(source, "rb") as handle:
         code = handle.read()
-    _atomic_write(copy, lambda stream: stream.write(code))
+    atomic_write(copy, lambda stream: stream.write(code))
     paths.append(copy)
     return paths
 

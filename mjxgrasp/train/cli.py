@@ -12,6 +12,7 @@ from mjxgrasp.text import counted
 from mjxgrasp.train.config import (
     PRESETS,
     StudyConfig,
+    first_difference,
     load_config_file,
     load_run_config,
     preset,
@@ -85,18 +86,6 @@ def _overrides(args: argparse.Namespace, argv: list[str]) -> dict:
     return {field: getattr(args, field) for flag, field in _FLAG_FIELDS if flag in given}
 
 
-def _first_difference(a: dict, b: dict, prefix: str = "") -> tuple[str, object, object] | None:
-    for key in sorted(set(a) | set(b)):
-        x, y = a.get(key), b.get(key)
-        if isinstance(x, dict) and isinstance(y, dict):
-            found = _first_difference(x, y, f"{prefix}{key}.")
-            if found:
-                return found
-        elif x != y:
-            return f"{prefix}{key}", x, y
-    return None
-
-
 def config_from_args(args: argparse.Namespace, argv: list[str]) -> StudyConfig:
     """Preset, then config file, then every flag given explicitly on the command line. With
     --resume the run's own config.json is the base instead, and a flag, preset or config file
@@ -115,7 +104,7 @@ def config_from_args(args: argparse.Namespace, argv: list[str]) -> StudyConfig:
         config = load_config_file(args.config, config)
     config = dataclasses.replace(config, **_overrides(args, argv))
     if config.fingerprint() != saved.fingerprint():
-        where, run_value, given = _first_difference(saved.fingerprinted(), config.fingerprinted())
+        where, run_value, given = first_difference(saved.fingerprinted(), config.fingerprinted())
         raise ValueError(
             f"--resume continues the run in {args.out} as its config.json says; the command "
             f"line sets {where} = {given!r} where the run has {run_value!r}: drop that flag "

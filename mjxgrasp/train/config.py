@@ -370,6 +370,20 @@ def config_from_saved(plain: dict[str, Any]) -> StudyConfig:
     return _rebuild(StudyConfig, migrate(plain), "config")
 
 
+def first_difference(a: dict, b: dict, prefix: str = "") -> tuple[str, Any, Any] | None:
+    """The first (sorted, depth first) dotted path at which two plain configs (e.g. two
+    `fingerprinted()` dicts) differ, with both values; None where they are equal."""
+    for key in sorted(set(a) | set(b)):
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, dict) and isinstance(y, dict):
+            found = first_difference(x, y, f"{prefix}{key}.")
+            if found:
+                return found
+        elif x != y:
+            return f"{prefix}{key}", x, y
+    return None
+
+
 def load_run_config(run_dir: str) -> StudyConfig:
     """The StudyConfig of a run folder from its config.json (FileNotFoundError without one; a
     ValueError naming the file if it is not one that train.py wrote, e.g. truncated, or one of a

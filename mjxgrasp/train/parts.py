@@ -27,12 +27,16 @@ import os
 import re
 import shutil
 import sys
-import tempfile
 from typing import Any
 
 from mjxgrasp.evaluate import export
 from mjxgrasp.train.checkpoint import load_meta
-from mjxgrasp.train.config import StudyConfig, config_from_saved, load_run_config
+from mjxgrasp.train.config import (
+    StudyConfig,
+    config_from_saved,
+    first_difference,
+    load_run_config,
+)
 from mjxgrasp.train.frameworks import parse_frameworks
 from mjxgrasp.train.study import CHECKPOINT
 
@@ -41,19 +45,9 @@ TRAINING = "training"
 _LOG_FILE = re.compile(r"seed_(\d+)\.csv")
 
 
-def _atomic_write(path: str, data: bytes) -> None:
-    folder = os.path.dirname(path)
-    os.makedirs(folder, exist_ok=True)
-    handle, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-")
-    try:
-        with os.fdopen(handle, "wb") as out:
-            out.write(data)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+def _write_file(path: str, data: bytes) -> None:
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    export.atomic_write(path, lambda stream: stream.write(data))
 
 
 def _part_records(results_dir: str) -> dict[str, dict[str, Any]]:
@@ -71,16 +65,6 @@ def _settings_apart_from_frameworks(config: StudyConfig) -> dict[str, Any]:
     settings = config.fingerprinted()
     settings.pop("frameworks")
     return settings
-
-
-def _first_difference(a: Any, b: Any, where: str = "") -> str | None:
-    if isinstance(a, dict) and isinstance(b, dict):
-        for key in sorted(set(a) | set(b)):
-            found = _first_difference(a.get(key), b.get(key), f"{where}.{key}" if where else key)
-            if found:
-                return found
-        return None
-    return None if a == b else f"{where} ({a!r} vs {b!r})"
 
 
 def collect(run_dir: str, results_dir: str) -> dict[str, Any]:
@@ -108,11 +92,13 @@ def collect(run_dir: str, results_dir: str) -> dict[str, Any]:
         if framework in config.frameworks:
             continue
         other = config_from_saved(record["config"])
-        difference = _first_difference(_settings_apart_from_frameworks(other), mine)
+        difference = first_difference(_settings_apart_from_frameworks(other), mine)
         if difference:
+            where, theirs, ours = difference
             raise ValueError(
                 f"{run_dir} was trained with other settings than the part {framework!r} already "
-                f"in {results_dir}: {difference}; collect it into another results folder"
+                f"in {results_dir}: {where} ({theirs!r} vs {ours!r}); collect it into another "
+                "results folder"
             )
     files = export.export_actors(
         export.load_run_actors(run_dir),
@@ -130,7 +116,7 @@ def collect(run_dir: str, results_dir: str) -> dict[str, Any]:
                     # mtime 0: the same log gives the same bytes (no churn in version control)
                     data = gzip.compress(handle.read(), mtime=0)
                 target = os.path.join(training, "logs", framework, name + ".gz")
-                _atomic_write(target, data)
+                _write_file(target, data)
                 files.append(target)
         board = os.path.join(run_dir, "tensorboard", framework)
         if os.path.isdir(board):
@@ -140,7 +126,7 @@ def collect(run_dir: str, results_dir: str) -> dict[str, Any]:
             files.append(target)
         record = {**saved, "iterations_done": done, "source_run": os.path.abspath(run_dir)}
         target = os.path.join(training, "runs", f"{framework}.json")
-        _atomic_write(target, (json.dumps(record, indent=2) + "\n").encode())
+        _write_file(target, (json.dumps(record, indent=2) + "\n").encode())
         files.append(target)
     return {
         "frameworks": list(config.frameworks),

@@ -269,9 +269,10 @@ class StopRequests:
 
     def __enter__(self) -> StopRequests:
         if threading.current_thread() is threading.main_thread():
-            for signum in (signal.SIGTERM, signal.SIGINT):
-                if signal.getsignal(signum) is signal.SIG_IGN and signum == signal.SIGINT:
-                    continue
+            wanted = [signal.SIGTERM]
+            if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+                wanted.append(signal.SIGINT)
+            for signum in wanted:
                 self._previous[signum] = signal.signal(signum, self._handle)
         return self
 
