@@ -3,6 +3,7 @@
 #   bash analysis/study40.sh part FRAMEWORK              # one framework x 40 seeds (resumes), then collected
 #   bash analysis/study40.sh status                      # which parts are collected
 #   bash analysis/study40.sh train                       # or the whole study as one run (resumes runs/NAME)
+#   bash analysis/study40.sh eval-part FRAMEWORK         # a collected part on the project's and the thesis's cases
 #   FRESH_SEED=<never used> bash analysis/study40.sh eval  # every model and the zero action on three suites
 # In parts: a CPU session here stops after 3 h, and its work tree (runs/, ignored) is not always
 # there for the next, while one framework's 40 models train in about 2 h. A part trains
@@ -15,8 +16,12 @@
 # results/NAME/eval-{suite,paper,fresh} and the zero action's results/NAME/baselines/scripted-{suite,
 # paper,fresh}; the fresh suite is drawn from FRESH_SEED (eval.py --suite-seed), a seed chosen after
 # the models are final. It evaluates the collected parts (eval.py --actors) where there are any,
-# otherwise the whole run (exporting its actors).
+# otherwise the whole run (exporting its actors). Parts are evaluated on the two known suites as
+# they are collected (eval-part: results/NAME/eval-parts/{suite,paper}/FRAMEWORK, cases.csv
+# gzipped) and merged by eval (python -m mjxgrasp.evaluate.merge: the rows and figures of one
+# evaluation of every framework, tests/test_eval.py); eval evaluates any part not yet done.
 set -euo pipefail
+shopt -s nullglob
 cd "$(dirname "$0")/.."
 name=${NAME:-study-40}
 config=${CONFIG:-configs/long-run.toml}
@@ -25,8 +30,27 @@ results=results/$name
 paper=../shared/reference/paper_test_cases.csv
 py=.venv/bin/python
 usage() {
-    echo "usage: bash analysis/study40.sh part FRAMEWORK | status | train | eval" >&2
+    echo "usage: bash analysis/study40.sh part FRAMEWORK | eval-part FRAMEWORK | status | train | eval" >&2
     exit 2
+}
+# a collected part on the project's suite and the thesis's cases, unless already done
+eval_part() {
+    local framework=$1 suite cases out
+    for suite in suite paper; do
+        out=$results/eval-parts/$suite/$framework
+        [[ -f $out/summary.json && -f $out/cases.csv.gz ]] && continue
+        cases=configs/test_suite.csv
+        [[ $suite == paper ]] && cases=$paper
+        $py eval.py --actors "$results/eval-suite/actors" --frameworks "$framework" --cases "$cases" \
+            --out "$out" --no-plots --force --no-progress
+        gzip -n -f "$out/cases.csv"
+    done
+}
+collected() {
+    local folder
+    for folder in "$results"/eval-suite/actors/*/; do
+        basename "$folder"
+    done
 }
 case ${1:-} in
 part)
@@ -37,6 +61,13 @@ part)
     [[ -f $part/checkpoint.npz ]] && resume=(--resume)
     $py train.py --frameworks "$framework" --seeds 40 --config "$config" --out "$part" "${resume[@]}"
     $py -m mjxgrasp.train.parts collect "$part" "$results"
+    ;;
+eval-part)
+    [[ -n ${2:-} && -d $results/eval-suite/actors/${2:-} ]] || {
+        echo "eval-part needs a collected framework; collected: $(collected | tr '\n' ' ')" >&2
+        exit 2
+    }
+    eval_part "$2"
     ;;
 status)
     $py -m mjxgrasp.train.parts status "$results"
@@ -57,8 +88,20 @@ eval)
         models=(--run "$run")
         export=(--export)
     fi
-    $py eval.py "${models[@]}" --out "$results/eval-suite" "${export[@]}" --force --no-progress
-    $py eval.py "${models[@]}" --cases "$paper" --out "$results/eval-paper" --force --no-progress
+    if $in_parts; then
+        $py -m mjxgrasp.train.parts status "$results"
+        frameworks=($(collected))
+        for framework in "${frameworks[@]}"; do
+            eval_part "$framework"
+        done
+        for suite in suite paper; do
+            $py -m mjxgrasp.evaluate.merge "$results/eval-$suite" \
+                "${frameworks[@]/#/$results/eval-parts/$suite/}" --force
+        done
+    else
+        $py eval.py "${models[@]}" --out "$results/eval-suite" "${export[@]}" --force --no-progress
+        $py eval.py "${models[@]}" --cases "$paper" --out "$results/eval-paper" --force --no-progress
+    fi
     $py eval.py "${models[@]}" --suite-seed "$FRESH_SEED" --out "$results/eval-fresh" --force --no-progress
     if $in_parts; then
         $py -m mjxgrasp.train.parts curves "$results" "$results/eval-suite/training_curves.png"

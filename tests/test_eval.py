@@ -2,6 +2,7 @@
 every output exists and agrees with the others; the statistics against scipy; bad input."""
 
 import csv
+import gzip
 import json
 import os
 import shlex
@@ -17,7 +18,7 @@ from mjxgrasp import provenance
 from mjxgrasp.agent.networks import NetworkConfig, actor_apply, init_actor
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.grasp_env import EnvConfig
-from mjxgrasp.evaluate import cli, report, runner
+from mjxgrasp.evaluate import cli, merge, report, runner
 from mjxgrasp.evaluate.export import export_actors, load_run_actors, run_metadata
 from mjxgrasp.evaluate.numpy_actor import NumpyActor
 from mjxgrasp.evaluate.stats import paired_t_test, success_rate
@@ -417,3 +418,62 @@ def test_start_states_are_the_evaluators(small_suite):
     assert set(again) == set(columns)
     np.testing.assert_array_equal(again["sustained_holding"][0], table["sustained_holding"])
     np.testing.assert_allclose(again["episode_return"][0], table["episode_return"], rtol=1e-6)
+
+
+def test_frameworks_evaluated_apart_merge_into_the_joint_evaluation(
+    evaluated, trained_run, small_suite, tmp_path, capsys
+):
+    """Each framework evaluated on its own, then merged, gives the joint evaluation's cases.csv
+    byte for byte and its summary (rates and the t-test across the two); parts that did not test
+    the same thing are refused."""
+    parts = []
+    for framework in ("epsdelta-none", "epsdelta-full"):
+        out = str(tmp_path / framework)
+        argv = ["--run", trained_run, "--frameworks", framework, "--cases", small_suite]
+        assert cli.main([*argv, "--out", out, "--physics", "c", "--no-plots"]) == 0
+        parts.append(out)
+    with open(os.path.join(parts[0], "cases.csv"), "rb") as source:  # a part may be gzipped
+        with gzip.open(os.path.join(parts[0], "cases.csv.gz"), "wb") as target:
+            target.write(source.read())
+    os.remove(os.path.join(parts[0], "cases.csv"))
+    merged = str(tmp_path / "merged")
+    assert merge.main([merged, *parts]) == 0
+    with open(os.path.join(merged, "cases.csv"), "rb") as a:
+        with open(os.path.join(evaluated, "cases.csv"), "rb") as b:
+            assert a.read() == b.read()
+    with open(os.path.join(merged, "summary.json")) as handle:
+        summary = json.load(handle)
+    with open(os.path.join(evaluated, "summary.json")) as handle:
+        joint = json.load(handle)
+    assert summary["frameworks"] == joint["frameworks"]
+    assert summary["t_tests"] == joint["t_tests"] and summary["t_tests"]
+    meta = summary["meta"]
+    assert meta["models"] == 4 and meta["episodes"] == 64
+    assert meta["config_fingerprint"] == joint["meta"]["config_fingerprint"]
+    assert [p["frameworks"] for p in meta["parts"]] == [["epsdelta-none"], ["epsdelta-full"]]
+    assert meta["command"].startswith("python -m mjxgrasp.evaluate.merge")
+    for name in ("summary.md", "success_vs_wrist_error.png", "success_by_object.png"):
+        assert os.path.getsize(os.path.join(merged, name)) > 0
+    assert merge.main([merged, *parts]) == 2  # no overwrite without --force
+    capsys.readouterr()
+    # a framework twice; other cases; another policy; not an evaluation at all
+    assert merge.main([str(tmp_path / "twice"), parts[1], parts[1]]) == 2
+    assert "epsdelta-full is in both" in capsys.readouterr().err
+    table = report.read_cases_csv(os.path.join(parts[1], "cases.csv"))
+    table["framework"][:] = "eps-full"
+    table["mass"] = table["mass"] * 1.5
+    other = tmp_path / "other-cases"
+    other.mkdir()
+    report.write_cases_csv(table, str(other / "cases.csv"))
+    (other / "summary.json").write_text(open(os.path.join(parts[1], "summary.json")).read())
+    assert merge.main([str(tmp_path / "bad"), parts[1], str(other)]) == 2
+    assert "hold different cases (column mass)" in capsys.readouterr().err
+    base = str(tmp_path / "scripted")
+    assert (
+        cli.main(["--policy", "scripted", "--cases", small_suite, "--out", base, "--no-plots"]) == 0
+    )
+    capsys.readouterr()
+    assert merge.main([str(tmp_path / "bad"), parts[1], base]) == 2
+    assert "differ in policy" in capsys.readouterr().err
+    assert merge.main([str(tmp_path / "bad"), parts[1], str(tmp_path)]) == 2
+    assert "no summary.json" in capsys.readouterr().err

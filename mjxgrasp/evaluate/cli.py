@@ -17,7 +17,8 @@ import jax  # noqa: E402
 
 from mjxgrasp import provenance  # noqa: E402
 from mjxgrasp.env import cases as case_lib  # noqa: E402
-from mjxgrasp.evaluate import export, plots, report, runner  # noqa: E402
+from mjxgrasp.evaluate import export, report, runner  # noqa: E402
+from mjxgrasp.evaluate import plots as plot_lib  # noqa: E402
 from mjxgrasp.evaluate.video import render_episodes  # noqa: E402
 from mjxgrasp.physics import BACKEND_HELP, BACKENDS  # noqa: E402
 from mjxgrasp.physics.mujoco_log import mujoco_log_to  # noqa: E402
@@ -155,6 +156,24 @@ def _groups(args: argparse.Namespace) -> tuple[list[runner.ModelGroup], dict, St
     return runner.trained_groups(config, actors), info, config
 
 
+def write_evaluation(
+    table: dict, info: dict, out: str, plots: bool = True
+) -> tuple[dict, list[str]]:
+    """An evaluation's files from its cases table: cases.csv, summary.json, summary.md and (with
+    `plots`) the success plots, in `out`; returns the summary and the names written."""
+    report.write_cases_csv(table, os.path.join(out, "cases.csv"))
+    summary = report.summarise(table, info, MASS_BINS)
+    report.write_summary_json(summary, os.path.join(out, "summary.json"))
+    report.write_summary_markdown(summary, os.path.join(out, "summary.md"))
+    written = ["cases.csv", "summary.json", "summary.md"]
+    if plots:
+        plot_lib.plot_success_vs_error(table, os.path.join(out, "success_vs_wrist_error.png"))
+        plot_lib.plot_success_by_object(table, os.path.join(out, "success_by_object.png"))
+        plot_lib.plot_success_vs_mass(table, os.path.join(out, "success_vs_mass.png"), MASS_BINS)
+        written += ["success_vs_wrist_error.png", "success_by_object.png", "success_vs_mass.png"]
+    return summary, written
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
@@ -217,20 +236,12 @@ def main(argv: list[str] | None = None) -> int:
         **provenance.git_state(),
         command=shlex.join(["eval.py", *argv]),
     )
-    report.write_cases_csv(table, os.path.join(out, "cases.csv"))
-    summary = report.summarise(table, info, MASS_BINS)
-    report.write_summary_json(summary, os.path.join(out, "summary.json"))
-    report.write_summary_markdown(summary, os.path.join(out, "summary.md"))
-    written = ["cases.csv", "summary.json", "summary.md"]
+    summary, written = write_evaluation(table, info, out, plots=not args.no_plots)
     if args.suite_seed is not None:
         written.append("suite.csv")
     if not args.no_plots:
-        plots.plot_success_vs_error(table, os.path.join(out, "success_vs_wrist_error.png"))
-        plots.plot_success_by_object(table, os.path.join(out, "success_by_object.png"))
-        plots.plot_success_vs_mass(table, os.path.join(out, "success_vs_mass.png"), MASS_BINS)
-        written += ["success_vs_wrist_error.png", "success_by_object.png", "success_vs_mass.png"]
         if args.run and args.policy == "trained":
-            plots.plot_training_curves(args.run, os.path.join(out, "training_curves.png"))
+            plot_lib.plot_training_curves(args.run, os.path.join(out, "training_curves.png"))
             written.append("training_curves.png")
     if args.render:
         physics = args.physics

@@ -10,6 +10,7 @@ since the trials of one model are not independent).
 from __future__ import annotations
 
 import csv
+import gzip
 import json
 import math
 import os
@@ -60,8 +61,9 @@ def write_cases_csv(table: dict[str, np.ndarray], path: str) -> None:
 
 def read_cases_csv(path: str) -> dict[str, np.ndarray]:
     """The cases table back from cases.csv (strings, ints and floats as written; a column of
-    LATER_COLUMNS that an older file lacks reads NaN)."""
-    with open(path, newline="") as handle:
+    LATER_COLUMNS that an older file lacks reads NaN). A path ending .gz is read through gzip."""
+    opener = gzip.open if os.fspath(path).endswith(".gz") else open
+    with opener(path, "rt", newline="") as handle:
         reader = csv.DictReader(handle)
         found = reader.fieldnames or []
         missing = [c for c in TABLE_COLUMNS if c not in found and c not in LATER_COLUMNS]

@@ -1,0 +1,164 @@
+"""One evaluation from several: `python -m mjxgrasp.evaluate.merge OUT PART [PART ...]`.
+
+A study trained in parts (one framework per run) can be evaluated in parts too, each as soon as
+its models are final: `eval.py --actors ACTORS --frameworks F --out PARTS/F` for each F, then this
+merge. A framework's models are evaluated as one jitted group whatever else is in the call
+(`runner.evaluate_groups`), so the merged cases.csv holds exactly the rows one `eval.py --actors
+ACTORS` of every framework writes, in its order (frameworks sorted by name), and the summary's
+rates and t-tests across frameworks are those of that one evaluation.
+
+The parts must agree on what was tested: the same cases (source and every case column), the
+same policy and env config (its fingerprint), and no framework in two parts. A part's
+cases.csv may be gzipped (cases.csv.gz).
+"""
+
+from __future__ import annotations
+
+import argparse
+import filecmp
+import json
+import os
+import shlex
+import shutil
+import sys
+
+import numpy as np
+
+from mjxgrasp import provenance
+from mjxgrasp.evaluate import report, runner
+from mjxgrasp.evaluate.cli import write_evaluation
+from mjxgrasp.text import counted
+
+# meta entries that describe one part's evaluation run rather than what was tested
+PER_PART = ("command", "git_commit", "git_dirty", "seconds", "backend", "note", "trained_steps")
+# meta entries every part must share
+SHARED = ("policy", "cases", "config_fingerprint")
+SUMMED = ("models", "episodes", "seconds")
+
+
+def _cases_file(folder: str) -> str:
+    for name in ("cases.csv", "cases.csv.gz"):
+        path = os.path.join(folder, name)
+        if os.path.isfile(path):
+            return path
+    raise FileNotFoundError(f"{folder}: no cases.csv or cases.csv.gz (not an eval.py output)")
+
+
+def read_part(folder: str) -> tuple[dict, dict[str, np.ndarray]]:
+    """A part's summary meta and cases table."""
+    summary_path = os.path.join(folder, "summary.json")
+    if not os.path.isfile(summary_path):
+        raise FileNotFoundError(f"{folder}: no summary.json (not an eval.py output)")
+    with open(summary_path) as handle:
+        meta = json.load(handle).get("meta", {})
+    return meta, report.read_cases_csv(_cases_file(folder))
+
+
+def _case_columns(table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The case columns of a table by case index (from any one model's rows)."""
+    first = (table["framework"] == table["framework"][0]) & (table["seed"] == table["seed"][0])
+    order = np.argsort(table["case_index"][first], kind="stable")
+    return {c: table[c][first][order] for c in ("case_index", *runner.CASE_COLUMNS)}
+
+
+def merge_tables(
+    parts: list[tuple[str, dict, dict[str, np.ndarray]]],
+) -> tuple[dict, dict[str, np.ndarray]]:
+    """(folder, meta, table) of each part -> the merged meta and table; raises ValueError naming
+    the parts and what differs when they did not test the same thing."""
+    if not parts:
+        raise ValueError("nothing to merge: no parts given")
+    first_folder, first_meta, first_table = parts[0]
+    for key in SHARED:
+        for folder, meta, _ in parts[1:]:
+            if meta.get(key) != first_meta.get(key):
+                raise ValueError(
+                    f"{folder} and {first_folder} differ in {key} ({meta.get(key)!r} vs "
+                    f"{first_meta.get(key)!r}): they did not test the same thing"
+                )
+    reference = _case_columns(first_table)
+    owner: dict[str, str] = {}
+    rows: dict[str, dict[str, np.ndarray]] = {}
+    for folder, _, table in parts:
+        mine = _case_columns(table)
+        for column, values in reference.items():
+            if not np.array_equal(mine[column], values):
+                raise ValueError(
+                    f"{folder} and {first_folder} hold different cases (column {column})"
+                )
+        for framework in dict.fromkeys(table["framework"].tolist()):
+            if framework in owner:
+                raise ValueError(
+                    f"framework {framework} is in both {owner[framework]} and {folder}"
+                )
+            owner[framework] = folder
+            sel = table["framework"] == framework
+            rows[framework] = {c: v[sel] for c, v in table.items()}
+    merged = {c: np.concatenate([rows[f][c] for f in sorted(rows)]) for c in runner.TABLE_COLUMNS}
+    meta = {
+        k: v
+        for k, v in first_meta.items()
+        if k not in PER_PART and k not in SUMMED and all(m.get(k) == v for _, m, _ in parts)
+    }
+    for key in SUMMED:
+        if all(key in m for _, m, _ in parts):
+            meta[key] = round(sum(m[key] for _, m, _ in parts), 1)
+    meta["parts"] = [
+        {
+            "folder": folder,
+            "frameworks": sorted(f for f, o in owner.items() if o == folder),
+            **{k: m[k] for k in PER_PART if k in m},
+        }
+        for folder, m, _ in parts
+    ]
+    return meta, merged
+
+
+def merge(out: str, folders: list[str], plots: bool = True, argv: list[str] | None = None) -> dict:
+    """Merge the eval.py outputs in `folders` into `out` (cases.csv, summary.json, summary.md,
+    plots; the parts' suite.csv where they drew a suite); returns the summary."""
+    parts = [(folder, *read_part(folder)) for folder in folders]
+    meta, table = merge_tables(parts)
+    suites = [os.path.join(f, "suite.csv") for f in folders if os.path.isfile(f"{f}/suite.csv")]
+    for suite in suites[1:]:
+        if not filecmp.cmp(suite, suites[0], shallow=False):
+            raise ValueError(f"{suite} and {suites[0]} differ: the parts drew different suites")
+    os.makedirs(out, exist_ok=True)
+    if suites:
+        shutil.copyfile(suites[0], os.path.join(out, "suite.csv"))
+    meta.update(provenance.git_state())
+    meta["command"] = "python -m mjxgrasp.evaluate.merge " + shlex.join(argv or [out, *folders])
+    summary, _ = write_evaluation(table, meta, out, plots=plots)
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(
+        prog="python -m mjxgrasp.evaluate.merge",
+        allow_abbrev=False,
+        description="Merge eval.py outputs of disjoint frameworks on the same cases into one.",
+    )
+    parser.add_argument("out", help="output folder")
+    parser.add_argument("parts", nargs="+", help="eval.py output folders")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--force", action="store_true", help="overwrite an evaluation in OUT")
+    args = parser.parse_args(argv)
+    if os.path.isfile(os.path.join(args.out, "cases.csv")) and not args.force:
+        print(f"error: {args.out} already holds an evaluation; pass --force", file=sys.stderr)
+        return 2
+    try:
+        summary = merge(args.out, args.parts, plots=not args.no_plots, argv=argv)
+    except (FileNotFoundError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    models = summary["meta"].get("models", "?")
+    print(
+        f"merged {counted(len(args.parts), 'part')} ({len(summary['frameworks'])} frameworks, "
+        f"{models} models) -> {args.out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
