@@ -10,7 +10,10 @@ last try and how many stood only on a retry. The protocols:
   the same straight approach (the same physics: it falls every time);
 - after (the defaults): 0.4 rad, up to 8 tries along varied approaches (ApproachVariation).
 
-    .venv/bin/python analysis/reset_protocol.py [--fresh 777 ...]
+With `--squeeze 0.2 0.3 ...` it instead sweeps the grip's squeeze under the after protocol (its
+retries as they are), the sweep behind the choice of 0.4 in docs/RESULTS.md.
+
+    .venv/bin/python analysis/reset_protocol.py [--fresh 777 ...] [--squeeze 0.2 0.3 ...]
 """
 
 from __future__ import annotations
@@ -62,14 +65,20 @@ def report(name: str, cases: case_lib.GraspCase, outcome: dict[str, np.ndarray])
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fresh", type=int, nargs="*", default=[], help="seeds of fresh suites")
+    parser.add_argument(
+        "--squeeze", type=float, nargs="*", default=[], help="sweep these contact_squeeze values"
+    )
     args = parser.parse_args()
     suites = {
         "project suite": case_lib.load_cases(os.path.join(ROOT, "configs", "test_suite.csv")),
         "thesis's cases": case_lib.load_cases(THESIS_CASES),
         **{f"fresh suite {s}": case_lib.generate_test_suite(s) for s in args.fresh},
     }
+    protocols = PROTOCOLS
+    if args.squeeze:
+        protocols = {f"squeeze {q:g}": {"contact_squeeze": q} for q in args.squeeze}
     for suite, cases in suites.items():
-        for protocol, changes in PROTOCOLS.items():
+        for protocol, changes in protocols.items():
             started = time.time()
             outcome = protocol_outcome(dataclasses.replace(EnvConfig(), **changes), cases)
             line = report(f"{suite}, {protocol}", cases, outcome)

@@ -128,3 +128,19 @@ def test_a_migrated_config_is_saved_in_the_current_version():
     assert config_from_saved(again) == config
     assert config_from_saved(again).fingerprint() == config.fingerprint()
     assert StudyConfig().to_dict()["config_version"] == CONFIG_VERSION
+
+
+@pytest.mark.parametrize(
+    "name", sorted(n for n in os.listdir(os.path.join(ROOT, "configs")) if n.endswith(".toml"))
+)
+def test_every_config_file_loads(name):
+    """configs/*.toml all load; the long-run variants change only the chunking (not in the
+    fingerprint), so their studies are those of the files they chunk."""
+    config = load_config_file(os.path.join(ROOT, "configs", name))
+    chunked = {"long-run.toml": None, "fix-wrist-long-run.toml": "fix-wrist.toml"}
+    if name in chunked:
+        base = chunked[name]
+        plain = StudyConfig() if base is None else load_config_file(f"{ROOT}/configs/{base}")
+        assert config.fingerprint() == plain.fingerprint()
+        assert (config.chunk_iters, config.checkpoint_every) == (4, 2)
+        assert (plain.chunk_iters, plain.checkpoint_every) != (4, 2)
