@@ -154,8 +154,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     models = summary["meta"].get("models", "?")
     print(
-        f"merged {counted(len(args.parts), 'part')} ({len(summary['frameworks'])} frameworks, "
-        f"{models} models) -> {args.out}"
+        f"merged {counted(len(args.parts), 'part')} "
+        f"({counted(len(summary['frameworks']), 'framework')}, {models} models) -> {args.out}"
     )
     return 0
 
