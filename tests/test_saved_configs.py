@@ -8,12 +8,14 @@ before versioning gave (the fingerprints below, computed with that loader).
 """
 
 import glob
+import json
 import os
 
 import pytest
 
 from mjxgrasp.evaluate import numpy_actor
 from mjxgrasp.evaluate.export import exported_study_config
+from mjxgrasp.train import parts
 from mjxgrasp.train.config import (
     CONFIG_VERSION,
     StudyConfig,
@@ -144,3 +146,32 @@ def test_every_config_file_loads(name):
         assert config.fingerprint() == plain.fingerprint()
         assert (config.chunk_iters, config.checkpoint_every) == (4, 2)
         assert (plain.chunk_iters, plain.checkpoint_every) != (4, 2)
+
+
+@pytest.mark.parametrize("study", ["study-40"])
+def test_a_study_in_parts_is_committed_whole_for_each_collected_part(study):
+    """Each framework whose actors are committed has the rest of its collected part beside them
+    (run record, 40 gzipped logs, TensorBoard scalars), trained to the end with the same settings
+    as the others: what `parts status` and study40.sh eval read on a fresh checkout (the records
+    were once left out by a .gitignore pattern)."""
+    root = os.path.join(RESULTS, study)
+    actors = os.path.join(root, "eval-suite", "actors")
+    frameworks = sorted(f for f in os.listdir(actors) if os.path.isdir(os.path.join(actors, f)))
+    assert frameworks
+    collected = parts.status(root)
+    assert sorted(collected["collected"]) == frameworks
+    settings = set()
+    for framework in frameworks:
+        with open(os.path.join(root, "training", "runs", f"{framework}.json")) as handle:
+            record = json.load(handle)
+        config = config_from_saved(record["config"])
+        assert config.fingerprint() == record["fingerprint"]
+        assert record["iterations_done"] == config.train_config().num_iters
+        assert config.frameworks == (framework,) and config.seeds == 40
+        logs = os.listdir(os.path.join(root, "training", "logs", framework))
+        assert sorted(logs) == [f"seed_{s:03d}.csv.gz" for s in range(40)]
+        assert os.listdir(os.path.join(root, "training", "tensorboard", framework))
+        fingerprinted = config.fingerprinted()
+        fingerprinted.pop("frameworks")
+        settings.add(json.dumps(fingerprinted, sort_keys=True))
+    assert len(settings) == 1
