@@ -156,6 +156,19 @@ def _groups(args: argparse.Namespace) -> tuple[list[runner.ModelGroup], dict, St
     return runner.trained_groups(config, actors), info, config
 
 
+def refuse_overwrite(out: str, force: bool) -> bool:
+    """Whether `out` holds an evaluation (cases.csv) that may not be overwritten (no --force);
+    says so on stderr."""
+    if force or not os.path.isfile(os.path.join(out, "cases.csv")):
+        return False
+    print(
+        f"error: {out} already holds an evaluation (cases.csv); pass --force to overwrite "
+        "it or choose another output folder",
+        file=sys.stderr,
+    )
+    return True
+
+
 def write_evaluation(
     table: dict, info: dict, out: str, plots: bool = True
 ) -> tuple[dict, list[str]]:
@@ -195,12 +208,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.run and args.policy == "trained"
         else os.path.join("runs", f"eval-{args.policy}")
     )
-    if os.path.isfile(os.path.join(out, "cases.csv")) and not args.force:
-        print(
-            f"error: {out} already holds an evaluation (cases.csv); pass --force to overwrite "
-            "it or choose another --out",
-            file=sys.stderr,
-        )
+    if refuse_overwrite(out, args.force):
         return 2
     os.makedirs(out, exist_ok=True)
     if args.suite_seed is not None:

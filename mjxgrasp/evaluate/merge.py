@@ -26,7 +26,7 @@ import numpy as np
 
 from mjxgrasp import provenance
 from mjxgrasp.evaluate import report, runner
-from mjxgrasp.evaluate.cli import write_evaluation
+from mjxgrasp.evaluate.cli import refuse_overwrite, write_evaluation
 from mjxgrasp.text import counted
 
 # meta entries that describe one part's evaluation run rather than what was tested
@@ -144,8 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--force", action="store_true", help="overwrite an evaluation in OUT")
     args = parser.parse_args(argv)
-    if os.path.isfile(os.path.join(args.out, "cases.csv")) and not args.force:
-        print(f"error: {args.out} already holds an evaluation; pass --force", file=sys.stderr)
+    if refuse_overwrite(args.out, args.force):
         return 2
     try:
         summary = merge(args.out, args.parts, plots=not args.no_plots, argv=argv)
