@@ -108,26 +108,27 @@ def success_table(
     return lines
 
 
-def case_table(folder: str) -> list[str]:
+def case_table(folder: str, baselines: dict[str, str] | None = None) -> list[str]:
     """Success per wrist-error case A-H and object type (mean over every seed's trials) of
-    each framework in an eval.py cases.csv."""
-    rows = _rows(folder)
-    frameworks = list(dict.fromkeys(r["framework"] for r in rows))
-    held: dict[tuple[str, str, str], list[bool]] = {}
-    for r in rows:
-        key = (r["framework"], r["object_type"], r["case_letter"])
-        held.setdefault(key, []).append(float(r["sustained_holding"]) > 0.5)
+    each framework in an eval.py cases.csv, then of each baseline's (label -> eval folder)."""
     lines = [
         "| framework | object | " + " | ".join(CASE_LETTERS) + " |",
         "| --- | --- |" + " --- |" * len(CASE_LETTERS),
     ]
-    for framework in frameworks:
-        for kind in OBJECTS:
-            cells = [
-                f"{100 * np.mean(v):.0f}" if (v := held.get((framework, kind, c))) else "-"
-                for c in CASE_LETTERS
-            ]
-            lines.append(f"| {framework} | {kind} | " + " | ".join(cells) + " |")
+    sources = [(None, folder), *(baselines or {}).items()]
+    for label, path in sources:
+        held: dict[tuple[str, str, str], list[bool]] = {}
+        for r in _rows(path):
+            key = (r["framework"], r["object_type"], r["case_letter"])
+            held.setdefault(key, []).append(float(r["sustained_holding"]) > 0.5)
+        for framework in dict.fromkeys(key[0] for key in held):
+            name = framework if label is None else f"*{label}*"
+            for kind in OBJECTS:
+                cells = [
+                    f"{100 * np.mean(v):.0f}" if (v := held.get((framework, kind, c))) else "-"
+                    for c in CASE_LETTERS
+                ]
+                lines.append(f"| {name} | {kind} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -227,7 +228,7 @@ def build(results: str, base: str, per_case: bool = False) -> str:
                 f"Success per wrist-error case on {description}, % of every seed's trials; "
                 f"{THESIS_BY_CASE}:",
                 "",
-                *case_table(folder),
+                *case_table(folder, dict(found)),
                 "",
             ]
     return "\n".join(parts)

@@ -4,6 +4,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import re
 
 import jax
 import numpy as np
@@ -163,7 +164,7 @@ def _leaves(tree):
     ]
 
 
-def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
+def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path, capsys):
     straight = run_study(TINY, str(tmp_path / "straight"), progress=False, engines=ENGINES)
     assert straight["iterations"] == 2
     # TensorBoard holds the framework's figures against env steps (was a 40-byte header only)
@@ -191,10 +192,17 @@ def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
     states, logs = interrupted.chunk_fn(1)(states)
     interrupted.logs.write(logs, 0)
     interrupted.save(states, 1)
+    capsys.readouterr()
     resumed = run_study(
-        TINY, str(tmp_path / "resumed"), resume=True, progress=False, engines=ENGINES
+        TINY, str(tmp_path / "resumed"), resume=True, progress=True, engines=ENGINES
     )
     assert resumed["iterations"] == 2
+    # the resumed run's bar starts after the compile, from the resumed count (never from 0,
+    # and never a negative rate or time: a reset bar once showed both)
+    bar = capsys.readouterr().err.replace("\r", "\n")
+    counts = re.findall(r"training:\s+\d+%\|[^|]*\|\s*(\d+)/2", bar)
+    assert counts and set(counts) == {"2"}, bar
+    assert "-" not in "".join(re.findall(r"\[[^\]]*\]", bar)), bar
     again, _ = Study(TINY, str(tmp_path / "resumed"), engines=ENGINES).restore()
     for a, b in zip(_leaves(final), _leaves(again), strict=True):
         np.testing.assert_array_equal(a, b)

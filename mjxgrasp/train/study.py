@@ -314,11 +314,9 @@ def run_study(
     total = study.num_iters
     bar = None
     if progress:
-        from tqdm import tqdm
-
-        # the first chunk compiles the whole training step first (a minute or two on a CPU)
+        # the first chunk compiles the whole training step first (a minute or two on a CPU); the
+        # bar starts after it, so its rate and ETA are those of training alone
         print("compiling the training step ...", flush=True)
-        bar = tqdm(total=total, initial=done, unit="iter", desc="training", dynamic_ncols=True)
     from tensorboardX import SummaryWriter
 
     writers = {f: SummaryWriter(os.path.join(out, "tensorboard", f)) for f in config.frameworks}
@@ -349,13 +347,17 @@ def run_study(
                 if chunks % config.checkpoint_every == 0 or done == total:
                     study.save(states, done)
                     saved_at = done
-                if bar is not None:
-                    if chunks == 1:
-                        # the first chunk includes the compile: restart the clock after it, so
-                        # the rate and ETA are those of training alone
-                        bar.reset(total=total)
-                        bar.initial = bar.n = bar.last_print_n = done
-                        bar.refresh()
+                if progress:
+                    if bar is None:
+                        from tqdm import tqdm
+
+                        bar = tqdm(
+                            total=total,
+                            initial=done,
+                            unit="iter",
+                            desc="training",
+                            dynamic_ncols=True,
+                        )
                     else:
                         bar.update(n)
                     rate = summary["successes"] / max(summary["episodes"], 1)
