@@ -13,7 +13,6 @@ summary.json, so its all-seed figures are the summary's.
 from __future__ import annotations
 
 import argparse
-import os
 
 import numpy as np
 
@@ -21,15 +20,6 @@ from mjxgrasp.evaluate import report
 from mjxgrasp.evaluate.stats import frameworks_in, seed_rates
 
 ALPHA = 0.01
-
-
-def cases_table(folder: str) -> dict[str, np.ndarray]:
-    """The cases table of an eval.py output folder (cases.csv or cases.csv.gz)."""
-    for name in ("cases.csv", "cases.csv.gz"):
-        path = os.path.join(folder, name)
-        if os.path.isfile(path):
-            return report.read_cases_csv(path)
-    raise SystemExit(f"{folder}: no cases.csv or cases.csv.gz (an eval.py output folder?)")
 
 
 def select(table: dict[str, np.ndarray], seeds: np.ndarray) -> dict[str, np.ndarray]:
@@ -75,15 +65,19 @@ def subsets_report(table: dict[str, np.ndarray], sizes: list[int]) -> list[str]:
     return lines
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", help="eval.py output folder (cases.csv or cases.csv.gz)")
     parser.add_argument("--sizes", type=int, nargs="+", default=[4, 8])
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if any(k < 2 for k in args.sizes):
         parser.error("--sizes must be 2 or more (a t-test over seeds needs two)")
+    try:
+        table = report.read_cases_csv(report.cases_file(args.folder))
+    except (FileNotFoundError, ValueError) as error:
+        parser.error(str(error))
     print(f"# {args.folder}")
-    print("\n".join(subsets_report(cases_table(args.folder), args.sizes)))
+    print("\n".join(subsets_report(table, args.sizes)))
 
 
 if __name__ == "__main__":

@@ -51,10 +51,13 @@ def test_seed_subsets_report_the_groups_means_and_the_orderings_over_seeds():
     lines = subsets.subsets_report(table, [4])
     assert lines[0] == "8 seeds; groups: 2 of 4"
     held = table["sustained_holding"]
-    for name in ("epsdelta-full", "delta-full"):
-        per_seed = np.array(
+    rates = {
+        name: np.array(
             [held[(table["framework"] == name) & (table["seed"] == s)].mean() for s in range(8)]
         )
+        for name in ("epsdelta-full", "delta-full")
+    }
+    for name, per_seed in rates.items():
         groups = sorted([100 * per_seed[:4].mean(), 100 * per_seed[4:].mean()])
         line = next(line for line in lines if line.startswith(f"{name}:"))
         assert line == (
@@ -62,12 +65,6 @@ def test_seed_subsets_report_the_groups_means_and_the_orderings_over_seeds():
             f"4-seed groups {groups[0]:.1f}-{groups[1]:.1f} %"
         )
     (ordering,) = [line for line in lines if " > " in line]
-    rates = {
-        name: np.array(
-            [held[(table["framework"] == name) & (table["seed"] == s)].mean() for s in range(8)]
-        )
-        for name in ("epsdelta-full", "delta-full")
-    }
     # an independent reference: scipy's one-sided paired t-test over the 8 seeds
     p = stats.ttest_rel(rates["epsdelta-full"], rates["delta-full"], alternative="greater").pvalue
     diff = 100 * (rates["epsdelta-full"] - rates["delta-full"]).mean()
@@ -76,7 +73,8 @@ def test_seed_subsets_report_the_groups_means_and_the_orderings_over_seeds():
     assert "4 seeds: same sign 2/2" in ordering and "over trials 2/2" in ordering
 
 
-def test_seed_subsets_refuse_a_folder_without_cases(tmp_path):
+def test_seed_subsets_refuse_a_folder_without_cases(tmp_path, capsys):
     subsets = _script("seed_subsets")
-    with pytest.raises(SystemExit, match="no cases.csv"):
-        subsets.cases_table(str(tmp_path))
+    with pytest.raises(SystemExit):
+        subsets.main([str(tmp_path)])
+    assert "no cases.csv or cases.csv.gz" in capsys.readouterr().err

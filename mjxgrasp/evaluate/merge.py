@@ -36,14 +36,6 @@ SHARED = ("policy", "cases", "config_fingerprint")
 SUMMED = ("models", "episodes", "seconds")
 
 
-def _cases_file(folder: str) -> str:
-    for name in ("cases.csv", "cases.csv.gz"):
-        path = os.path.join(folder, name)
-        if os.path.isfile(path):
-            return path
-    raise FileNotFoundError(f"{folder}: no cases.csv or cases.csv.gz (not an eval.py output)")
-
-
 def read_part(folder: str) -> tuple[dict, dict[str, np.ndarray]]:
     """A part's summary meta and cases table."""
     summary_path = os.path.join(folder, "summary.json")
@@ -51,7 +43,7 @@ def read_part(folder: str) -> tuple[dict, dict[str, np.ndarray]]:
         raise FileNotFoundError(f"{folder}: no summary.json (not an eval.py output)")
     with open(summary_path) as handle:
         meta = json.load(handle).get("meta", {})
-    return meta, report.read_cases_csv(_cases_file(folder))
+    return meta, report.read_cases_csv(report.cases_file(folder))
 
 
 def _case_columns(table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

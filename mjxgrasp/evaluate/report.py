@@ -59,6 +59,15 @@ def write_cases_csv(table: dict[str, np.ndarray], path: str) -> None:
     os.replace(temporary, path)
 
 
+def cases_file(folder: str) -> str:
+    """The cases table of an eval.py output folder: cases.csv, or cases.csv.gz where gzipped."""
+    for name in ("cases.csv", "cases.csv.gz"):
+        path = os.path.join(folder, name)
+        if os.path.isfile(path):
+            return path
+    raise FileNotFoundError(f"{folder}: no cases.csv or cases.csv.gz (not an eval.py output)")
+
+
 def read_cases_csv(path: str) -> dict[str, np.ndarray]:
     """The cases table back from cases.csv (strings, ints and floats as written; a column of
     LATER_COLUMNS that an older file lacks reads NaN). A path ending .gz is read through gzip."""
