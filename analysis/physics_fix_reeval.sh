@@ -3,11 +3,14 @@
 # back-end now writes the object's dof_M0 / subtree mass, and the spheres' fields to the sphere;
 # docs/physics.md). The models were trained under the old physics; this measures what the
 # corrected physics does to the same actors. Output: results/physics-fix/<name>/ (eval.py's).
+# OUT=results/earlier-studies re-runs the same under today's physics and test protocol (issue 19's
+# grip and retries), for the comparison with the 40-seed study; with FRESH_SEED set, also on
+# the fresh suite of that seed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 py=.venv/bin/python
 paper=../shared/reference/paper_test_cases.csv
-out=results/physics-fix
+out=${OUT:-results/physics-fix}
 run() { local name=$1; shift; [ -f "$out/$name/summary.md" ] || $py eval.py --no-plots --physics c --out "$out/$name" "$@"; }
 run scripted-suite --policy scripted
 run scripted-paper --policy scripted --cases "$paper"
@@ -15,3 +18,8 @@ run cpu-study-suite --actors results/cpu-study/eval-suite/actors
 run cpu-study-wrist-suite --actors results/cpu-study-wrist/eval-suite/actors
 run cpu-study-paper --actors results/cpu-study/eval-suite/actors --cases "$paper"
 run cpu-study-wrist-paper --actors results/cpu-study-wrist/eval-suite/actors --cases "$paper"
+if [[ -n ${FRESH_SEED:-} ]]; then
+    run scripted-fresh --policy scripted --suite-seed "$FRESH_SEED"
+    run cpu-study-fresh --actors results/cpu-study/eval-suite/actors --suite-seed "$FRESH_SEED"
+    run cpu-study-wrist-fresh --actors results/cpu-study-wrist/eval-suite/actors --suite-seed "$FRESH_SEED"
+fi

@@ -13,10 +13,14 @@ by tables built from the summaries (no figure is typed by hand). Usage:
         --physics-fix --block physics-fix
     .venv/bin/python analysis/results_tables.py results/study-40 docs/RESULTS.md \
         --baselines results/study-40/baselines --block study-40 --per-case
+    .venv/bin/python analysis/results_tables.py results/study-40 docs/RESULTS.md \
+        --earlier results/earlier-studies --block study-40-earlier
 
 Baselines (scripted, random) come from `--baselines` (default: `baselines` beside RESULTS); with
 `--block NAME` the markers are `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->`.
-`--attempts` tabulates every `fix-NAME/` folder of eval.py output under RESULTS (the attempts of
+`--earlier FOLDER` puts the 4- and 8-seed studies, re-run under today's physics and protocol
+(FOLDER, `OUT=FOLDER bash analysis/physics_fix_reeval.sh`), beside the 40 seeds of RESULTS and
+the range of its disjoint 4-seed groups. `--attempts` tabulates every `fix-NAME/` folder of eval.py output under RESULTS (the attempts of
 analysis/attempts.sh, configs/fix-NAME.toml) against the same framework in `--reference`, the
 trained models paired with the reference's on the same (seed, case) trials; a reference named
 `...paper` is compared with the baselines' `scripted-paper`, any other with `scripted-suite`.
@@ -35,7 +39,8 @@ import tomllib
 import numpy as np
 
 from mjxgrasp.env.cases import CASE_LETTERS
-from mjxgrasp.evaluate import stats, thesis
+from mjxgrasp.evaluate import report, stats, thesis
+from mjxgrasp.evaluate.stats import seed_groups, seed_rates, select_seeds
 
 BEGIN, END = "<!-- tables:begin -->", "<!-- tables:end -->"
 GROUPS = ("box", "cylinder", "sphere", "all")
@@ -439,6 +444,97 @@ def physics_fix(results: str) -> str:
     return "\n".join(out).rstrip()
 
 
+EARLIER_STUDIES = (
+    ("cpu-study", "cpu-study: 4 seeds, thesis settings, trained under the old physics"),
+    ("cpu-study-wrist", "cpu-study-wrist: 8 seeds, half wrist scales, the old physics"),
+)
+
+
+def _ordering_cell(test: dict | None) -> str:
+    if test is None:
+        return "-"
+    seeds = test.get("seeds") or {}
+    diff = seeds.get("mean_difference")
+    return "-" if diff is None else f"{100 * diff:+.1f}, p {_p(seeds.get('p'))}"
+
+
+def earlier_studies(results: str, earlier: str, sizes: tuple[int, ...] = (4, 8)) -> str:
+    """The seeds of RESULTS beside the earlier 4- and 8-seed studies (EARLIER: their models and
+    the zero action under today's physics and test protocol, the same cases), per framework and
+    per thesis ordering, with what disjoint groups of `sizes` of RESULTS's seeds find."""
+    out = []
+    for suite, label in SUITES:
+        folder = os.path.join(results, f"eval-{suite}")
+        run = _load(os.path.join(folder, "summary.json"))
+        if run is None:
+            continue
+        others = [
+            (note, _load(os.path.join(earlier, f"{name}-{suite}", "summary.json")))
+            for name, note in EARLIER_STUDIES
+        ]
+        table = report.read_cases_csv(report.cases_file(folder))
+        seeds = np.unique(table["seed"])
+        groups = {k: seed_groups(seeds, k) for k in sizes}
+        heads = [note for note, _ in others] + [f"{len(seeds)} seeds, these models"]
+        heads += [f"{len(g)} groups of {k} seeds" for k, g in groups.items()]
+        rule = "| --- |" + " --- |" * len(heads)
+        out += [
+            f"On {label}, % sustained holding of all objects ± 2 SE over seeds, every model under "
+            f"today's physics and test protocol; groups of k seeds: the range of the means of "
+            f"disjoint groups of consecutive seeds of the {len(seeds)}:",
+            "",
+            "| framework | " + " | ".join(heads) + " |",
+            rule,
+        ]
+        for framework, f in run["frameworks"].items():
+            mine = table["framework"] == framework
+            own, rates = seed_rates(table["sustained_holding"][mine], table["seed"][mine])
+            cells = [
+                _pct(o["frameworks"][framework]["success"]["all"])
+                if o and framework in o["frameworks"]
+                else "not evaluated"
+                for _, o in others
+            ]
+            cells.append(_pct(f["success"]["all"]))
+            for found in groups.values():
+                means = [100 * rates[np.isin(own, g)].mean() for g in found]
+                cells.append(f"{min(means):.1f}-{max(means):.1f}")
+            out.append(f"| {framework} | " + " | ".join(cells) + " |")
+        zero = _load(os.path.join(earlier, f"scripted-{suite}", "summary.json"))
+        for z in (zero or {}).get("frameworks", {}).values():
+            cells = [_pct(z["success"]["all"])] * (len(others) + 1) + ["-"] * len(groups)
+            out.append("| *zero action* | " + " | ".join(cells) + " |")
+        out += [
+            "",
+            f"The thesis's orderings on {label}: difference (points) and one-sided p paired over "
+            f"seeds; groups: how many find the {len(seeds)} seeds' sign / p < {SIGNIFICANCE} "
+            "over seeds:",
+            "",
+            "| ordering (x > y) | " + " | ".join(heads) + " |",
+            rule,
+        ]
+        tests = {
+            k: [report.t_tests(select_seeds(table, g)) for g in found]
+            for k, found in groups.items()
+        }
+        for t in run["t_tests"]:
+            pair = (t["x"], t["y"])
+            cells = []
+            for _, o in others:
+                found = [u for u in (o or {}).get("t_tests", []) if (u["x"], u["y"]) == pair]
+                cells.append(_ordering_cell(found[0] if found else None))
+            cells.append(_ordering_cell(t))
+            sign = np.sign((t.get("seeds") or {}).get("mean_difference") or 0.0)
+            for in_groups in tests.values():
+                found = [next(u for u in g if (u["x"], u["y"]) == pair)["seeds"] for g in in_groups]
+                same = sum(np.sign(u["mean_difference"]) == sign for u in found)
+                significant = sum(u["p"] < SIGNIFICANCE for u in found)
+                cells.append(f"{same} / {significant}")
+            out.append(f"| {t['x']} > {t['y']} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out).rstrip()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", help="folder with eval-suite/ and eval-paper/")
@@ -450,6 +546,9 @@ def main() -> None:
     parser.add_argument("--reference", default=None, help="eval.py output the attempts beat")
     parser.add_argument(
         "--physics-fix", action="store_true", help="results/physics-fix beside the committed"
+    )
+    parser.add_argument(
+        "--earlier", default=None, help="the 4- and 8-seed studies re-run today, beside RESULTS"
     )
     parser.add_argument(
         "--per-case",
@@ -471,6 +570,8 @@ def main() -> None:
     _, tail = rest.split(end, 1)
     if args.physics_fix:
         body = physics_fix(args.results)
+    elif args.earlier:
+        body = earlier_studies(args.results, args.earlier)
     elif args.attempts:
         body = attempts(args.results, args.reference, base)
     elif args.headline:

@@ -17,20 +17,9 @@ import argparse
 import numpy as np
 
 from mjxgrasp.evaluate import report
-from mjxgrasp.evaluate.stats import frameworks_in, seed_rates
+from mjxgrasp.evaluate.stats import frameworks_in, seed_groups, seed_rates, select_seeds
 
 ALPHA = 0.01
-
-
-def select(table: dict[str, np.ndarray], seeds: np.ndarray) -> dict[str, np.ndarray]:
-    """The rows of `table` whose seed is in `seeds`."""
-    rows = np.isin(table["seed"], seeds)
-    return {column: values[rows] for column, values in table.items()}
-
-
-def seed_groups(seeds: np.ndarray, size: int) -> list[np.ndarray]:
-    """Consecutive disjoint groups of `size` seeds (a remainder is left out)."""
-    return [seeds[i : i + size] for i in range(0, len(seeds) - size + 1, size)]
 
 
 def subsets_report(table: dict[str, np.ndarray], sizes: list[int]) -> list[str]:
@@ -45,7 +34,9 @@ def subsets_report(table: dict[str, np.ndarray], sizes: list[int]) -> list[str]:
             cells.append(f"{k}-seed groups {min(means):.1f}-{max(means):.1f} %")
         lines.append(", ".join(cells))
     full = {(t["x"], t["y"]): t for t in report.t_tests(table)}
-    groups = {k: [report.t_tests(select(table, g)) for g in seed_groups(seeds, k)] for k in sizes}
+    groups = {
+        k: [report.t_tests(select_seeds(table, g)) for g in seed_groups(seeds, k)] for k in sizes
+    }
     for (x, y), test in full.items():
         diff = 100 * test["seeds"]["mean_difference"]
         cells = [

@@ -7,6 +7,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from mjxgrasp.evaluate import report
+from mjxgrasp.evaluate.runner import TABLE_COLUMNS
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -78,3 +81,67 @@ def test_seed_subsets_refuse_a_folder_without_cases(tmp_path, capsys):
     with pytest.raises(SystemExit):
         subsets.main([str(tmp_path)])
     assert "no cases.csv or cases.csv.gz" in capsys.readouterr().err
+
+
+def _eval_folder(folder, table: dict) -> None:
+    """An eval.py output folder (cases.csv, summary.json) of a synthetic cases table."""
+    n = len(table["framework"])
+    full = {column: np.zeros(n) for column in TABLE_COLUMNS}
+    full.update(table)
+    full["object_type"] = np.array(["box", "cylinder", "sphere"])[table["case_index"] % 3]
+    full["case_letter"] = np.array(list("ABCDEFGH"))[table["case_index"] % 8]
+    full["mass"] = 0.1 + 0.01 * (table["case_index"] % 7)
+    full["sustained_lifting"] = table["sustained_holding"]
+    os.makedirs(folder, exist_ok=True)
+    report.write_cases_csv(full, os.path.join(folder, "cases.csv"))
+    report.write_summary_json(report.summarise(full), os.path.join(folder, "summary.json"))
+
+
+def test_earlier_studies_table_puts_the_seed_groups_beside_the_earlier_studies(tmp_path):
+    tables = _script("results_tables")
+    rng = np.random.default_rng(5)
+    many = {"epsdelta-full": rng.uniform(0.8, 0.95, 8), "delta-full": rng.uniform(0.3, 0.5, 8)}
+    _eval_folder(tmp_path / "study" / "eval-suite", _table(rng, many, cases=48))
+    earlier = tmp_path / "earlier"
+    # the 4-seed study has only epsdelta-full; the 8-seed one is not evaluated on this suite
+    four = _table(rng, {"epsdelta-full": rng.uniform(0.2, 0.3, 4)}, cases=48)
+    _eval_folder(earlier / "cpu-study-suite", four)
+    zero = _table(rng, {"scripted": np.array([0.5])}, cases=48)
+    _eval_folder(earlier / "scripted-suite", zero)
+    text = tables.earlier_studies(str(tmp_path / "study"), str(earlier), sizes=(4,))
+    assert "thesis's own" not in text  # no eval-paper: that suite is left out
+    rows = {line.split(" | ")[0]: line.split(" | ") for line in text.splitlines() if "|" in line}
+    held = report.read_cases_csv(str(tmp_path / "study" / "eval-suite" / "cases.csv"))
+
+    def seed_means(name):
+        mine = held["framework"] == name
+        return np.array(
+            [held["sustained_holding"][mine & (held["seed"] == s)].mean() for s in range(8)]
+        )
+
+    epsdelta, delta = seed_means("epsdelta-full"), seed_means("delta-full")
+    row = rows["| epsdelta-full"]
+    four_held = four["sustained_holding"]
+    assert row[1].startswith(f"{100 * four_held.mean():.1f} ± ")
+    assert row[2] == "not evaluated"
+    assert row[3].startswith(f"{100 * epsdelta.mean():.1f} ± ")
+    groups = sorted([100 * epsdelta[:4].mean(), 100 * epsdelta[4:].mean()])
+    assert row[4] == f"{groups[0]:.1f}-{groups[1]:.1f} |"
+    assert rows["| delta-full"][1] == "not evaluated"
+    zero_row = rows["| *zero action*"]
+    # one policy for every column of models, no seed groups
+    zero_held = f"{100 * zero['sustained_holding'].mean():.1f}"
+    assert [cell.split(" ±")[0] for cell in zero_row[1:4]] == [zero_held] * 3
+    assert zero_row[4] == "- |"
+    ordering = rows["| epsdelta-full > delta-full"]
+    p = stats.ttest_rel(epsdelta, delta, alternative="greater").pvalue
+    assert ordering[3] == f"{100 * (epsdelta - delta).mean():+.1f}, p {p:.2g}"
+    assert ordering[1] == "-"  # the 4-seed study had no delta-full to order against
+    halves = (slice(0, 4), slice(4, 8))
+    assert (epsdelta - delta).mean() > 0
+    same = sum((epsdelta - delta)[h].mean() > 0 for h in halves)
+    significant = sum(
+        stats.ttest_rel(epsdelta[h], delta[h], alternative="greater").pvalue < 0.01 for h in halves
+    )
+    assert (same, significant) == (2, 2)  # a 45-point gap: each 4-seed group finds it
+    assert ordering[4] == f"{same} / {significant} |"

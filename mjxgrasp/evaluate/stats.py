@@ -47,6 +47,18 @@ def seed_rates(success: np.ndarray, seed: np.ndarray) -> tuple[np.ndarray, np.nd
     return seeds, rates
 
 
+def seed_groups(seeds: np.ndarray, size: int) -> list[np.ndarray]:
+    """Consecutive disjoint groups of `size` seeds (a remainder is left out): what a study of
+    `size` seeds could have drawn from a larger one."""
+    return [seeds[i : i + size] for i in range(0, len(seeds) - size + 1, size)]
+
+
+def select_seeds(table: dict[str, np.ndarray], seeds: np.ndarray) -> dict[str, np.ndarray]:
+    """The rows of a cases table whose seed is in `seeds`."""
+    rows = np.isin(table["seed"], seeds)
+    return {column: values[rows] for column, values in table.items()}
+
+
 def success_rate(success: np.ndarray, seed: np.ndarray) -> Rate:
     """Mean over seeds of each seed's success rate; 2 SE = 2 std(ddof=1) / sqrt(seeds).
 
