@@ -19,7 +19,9 @@
 # otherwise the whole run (exporting its actors). Parts are evaluated on the two known suites as
 # they are collected (eval-part: results/NAME/eval-parts/{suite,paper}/FRAMEWORK, cases.csv
 # gzipped) and merged by eval (python -m mjxgrasp.evaluate.merge: the rows and figures of one
-# evaluation of every framework, tests/test_eval.py); eval evaluates any part not yet done.
+# evaluation of every framework, tests/test_eval.py); eval evaluates any part not yet done, and
+# refuses to draw the fresh suite before every part is collected (PARTIAL=1 overrides). It also
+# runs the 4- and 8-seed studies' models on the three suites (results/earlier-studies).
 set -euo pipefail
 shopt -s nullglob
 cd "$(dirname "$0")/.."
@@ -89,7 +91,11 @@ eval)
         export=(--export)
     fi
     if $in_parts; then
-        $py -m mjxgrasp.train.parts status "$results"
+        # the fresh suite is drawn once, for the final models: every part first (PARTIAL=1 skips)
+        $py -m mjxgrasp.train.parts status "$results" --complete || [[ ${PARTIAL:-} == 1 ]] || {
+            echo "collect every part first (bash analysis/study40.sh part FRAMEWORK), or PARTIAL=1" >&2
+            exit 2
+        }
         frameworks=($(collected))
         for framework in "${frameworks[@]}"; do
             eval_part "$framework"
@@ -110,6 +116,8 @@ eval)
     $py eval.py --policy scripted --out "$base/scripted-suite" --force --no-progress
     $py eval.py --policy scripted --cases "$paper" --out "$base/scripted-paper" --force --no-progress
     $py eval.py --policy scripted --suite-seed "$FRESH_SEED" --out "$base/scripted-fresh" --force --no-progress
+    # the 4- and 8-seed studies' models on the same three suites, for the comparison with these
+    FRESH_SEED=$FRESH_SEED OUT=results/earlier-studies bash analysis/physics_fix_reeval.sh
     ;;
 *)
     usage

@@ -658,6 +658,11 @@ def test_a_finished_part_is_collected_into_the_results_folder(tmp_path, capsys):
     argv = ["status", str(results), "--frameworks", "epsdelta-none", "--seeds", "2"]
     assert parts.main(argv) == 0
     assert "collected: epsdelta-none" in capsys.readouterr().out
+    assert parts.main([*argv, "--complete"]) == 0
+    argv = ["status", str(results), "--frameworks", "epsdelta-none,epsdelta-normal", "--seeds", "2"]
+    assert parts.main([*argv, "--complete"]) == 1
+    err = capsys.readouterr().err
+    assert "not complete" in err and "missing ['epsdelta-normal']" in err
     png = tmp_path / "curves.png"
     assert parts.main(["curves", str(results), str(png)]) == 0
     assert png.read_bytes().startswith(b"\x89PNG")

@@ -164,6 +164,11 @@ def main(argv: list[str] | None = None) -> int:
     status_parser.add_argument("results_dir")
     status_parser.add_argument("--frameworks", default="all")
     status_parser.add_argument("--seeds", type=int, default=40)
+    status_parser.add_argument(
+        "--complete",
+        action="store_true",
+        help="exit 1 unless every framework is collected with --seeds seeds",
+    )
     curves_parser = commands.add_parser("curves", help="plot the collected training curves")
     curves_parser.add_argument("results_dir")
     curves_parser.add_argument("png", help="the PNG to write")
@@ -184,6 +189,13 @@ def main(argv: list[str] | None = None) -> int:
             found = status(args.results_dir, args.frameworks, args.seeds)
             for key, names in found.items():
                 print(f"{key}: {' '.join(names) if names else '-'}")
+            if args.complete and (found["missing"] or found["other_seeds"]):
+                print(
+                    f"error: the study is not complete: {args.frameworks} x {args.seeds} seeds "
+                    f"wanted, missing {found['missing'] + found['other_seeds']}",
+                    file=sys.stderr,
+                )
+                return 1
     except (FileNotFoundError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
