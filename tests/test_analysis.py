@@ -3,6 +3,7 @@
 import importlib.util
 import os
 
+import jax
 import numpy as np
 import pytest
 from scipy import stats
@@ -145,3 +146,44 @@ def test_earlier_studies_table_puts_the_seed_groups_beside_the_earlier_studies(t
     )
     assert (same, significant) == (2, 2)  # a 45-point gap: each 4-seed group finds it
     assert ordering[4] == f"{same} / {significant} |"
+
+
+def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
+    """The zero action on three of the project's cases: one the reset knocks over on every try,
+    one where a finger closes to its limit in the reset, one it holds (docs/RESULTS.md)."""
+    from mjxgrasp.env import cases as case_lib
+    from mjxgrasp.evaluate import cli
+
+    # knocked over (and a finger at its limit), a finger at its limit, held; a retry's approach
+    # is drawn for the batch, so a case's reset can differ in another batch (213 stands here)
+    rows = (93, 7, 0)
+    suite = case_lib.load_cases(os.path.join(ROOT, "configs", "test_suite.csv"))
+    picked = jax.tree_util.tree_map(lambda x: np.asarray(x)[list(rows)], suite)
+    case_lib.save_cases(tmp_path / "cases.csv", picked)
+    out = tmp_path / "eval"
+    argv = ["--policy", "scripted", "--cases", str(tmp_path / "cases.csv"), "--out", str(out)]
+    assert cli.main([*argv, "--no-plots", "--no-progress"]) == 0
+    ends = _script("episode_ends")
+    table = report.read_cases_csv(str(out / "cases.csv"))
+    index, cases = ends.suite_cases(table)
+    np.testing.assert_allclose(cases.mass, picked.mass, rtol=1e-8)
+    classes = ends.reset_classes(ends.EnvConfig(), cases)
+    np.testing.assert_array_equal(classes["knocked over"], [True, False, False])
+    np.testing.assert_array_equal(classes["finger at its limit"], [True, True, False])
+    stage = ends.trial_stages(table, classes, index, ends.EnvConfig())
+    np.testing.assert_array_equal(stage, [0, 1, -1])
+    lines = ends.stage_report(str(out))
+    assert "cylinder: 1 cases, knocked over 1, a finger at its limit 0" in lines
+    assert "sphere: 2 cases, knocked over 0, a finger at its limit 1" in lines
+    assert any(
+        line.startswith("scripted sphere: held 50.0 %, of the cases that start 100.0 %")
+        for line in lines
+    )
+    assert any(
+        line.startswith("scripted cylinder: held 0.0 %, of the cases that start -;")
+        for line in lines
+    )
+    # an evaluation whose reset differs from this one's is refused, not tabulated
+    table["reset_unstable"][:] = 0.0
+    with pytest.raises(SystemExit, match="knocks over other cases"):
+        ends.check(table, stage, classes, index)

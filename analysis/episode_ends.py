@@ -1,0 +1,142 @@
+"""Where the trials that are not held end, and which cases no policy can hold (issue 19).
+
+The env ends an episode early (the thesis's rules): during refinement when the object has moved
+more than 10 cm or a proximal joint is past 3 rad, after the lift or during the hold when the
+object is down. Two kinds of case are lost before any action can matter: the reset knocks the
+object over on every try (`reset_unstable`), or a finger closes to its limit in the reset (a
+proximal joint past 3 rad before the first step, so the first step ends the episode whatever the
+policy does). This script re-runs eval.py's reset on each evaluation's cases (eval.py's key; the
+reset does not depend on the policy) to find both kinds, checks them against the evaluation's own
+`reset_unstable` and episode lengths, and prints per framework and object type: % held, % held of
+the cases that start, and the % of trials lost at each stage (cases.csv's `episode_length` is the
+step the episode ended at). Usage:
+
+    .venv/bin/python analysis/episode_ends.py EVAL_FOLDER [EVAL_FOLDER ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+
+import jax
+import numpy as np
+
+from mjxgrasp.env import cases as case_lib
+from mjxgrasp.env.grasp_env import EnvConfig
+from mjxgrasp.evaluate import report, runner
+
+STAGES = ("knocked over", "finger at its limit", "refine", "lift", "hold")
+
+
+def suite_cases(table: dict[str, np.ndarray]) -> tuple[np.ndarray, case_lib.GraspCase]:
+    """The distinct cases of an evaluation (by case_index) rebuilt from its case columns."""
+    index, first = np.unique(table["case_index"], return_index=True)
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "cases.csv")
+        with open(path, "w") as handle:
+            handle.write(",".join(case_lib.CSV_COLUMNS) + "\n")
+            for row in first:
+                cells = [
+                    str(table[c][row]) if c == "object_type" else repr(float(table[c][row]))
+                    for c in case_lib.CSV_COLUMNS
+                ]
+                handle.write(",".join(cells) + "\n")
+        return index, case_lib.load_cases(path)
+
+
+def reset_classes(config: EnvConfig, cases: case_lib.GraspCase) -> dict[str, np.ndarray]:
+    """Per case, from eval.py's reset: knocked over after the last try; a proximal joint past
+    the episode's limit before the first step."""
+    env = runner.case_env(config, cases)
+    start = jax.jit(lambda: runner.start_states(env, cases))()
+    joints = np.asarray(env.physics.sense(start.data).joint_pos)[:, :3]
+    return {
+        "knocked over": np.asarray(start.info["reset_unstable"]),
+        "finger at its limit": np.any(joints > config.max_proximal_angle, -1),
+    }
+
+
+def trial_stages(
+    table: dict[str, np.ndarray], classes: dict[str, np.ndarray], index: np.ndarray, config
+) -> np.ndarray:
+    """Each trial's stage of STAGES where it was lost, -1 where held."""
+    row = np.searchsorted(index, table["case_index"])
+    knocked = classes["knocked over"][row]
+    limit = classes["finger at its limit"][row] & ~knocked
+    length = table["episode_length"]
+    held = table["sustained_holding"] > 0.5
+    stage = np.select(
+        [
+            held,
+            knocked,
+            limit,
+            length <= config.refine_steps,
+            length <= config.refine_steps + config.lift_steps,
+        ],
+        [-1, 0, 1, 2, 3],
+        4,
+    )
+    return stage
+
+
+def check(table: dict[str, np.ndarray], stage: np.ndarray, classes, index) -> None:
+    """The reset here must be the evaluation's: its knocked-over cases and first-step ends."""
+    row = np.searchsorted(index, table["case_index"])
+    knocked = classes["knocked over"][row]
+    if not np.array_equal(knocked, table["reset_unstable"] > 0.5):
+        raise SystemExit("the reset here knocks over other cases than the evaluation's")
+    limit = (stage == 1) & ~knocked
+    if np.any(table["episode_length"][limit] > 1):
+        raise SystemExit("a case with a finger at its limit after the reset outlived step 1")
+
+
+def stage_report(folder: str, config: EnvConfig | None = None) -> list[str]:
+    config = config or EnvConfig()
+    table = report.read_cases_csv(report.cases_file(folder))
+    index, cases = suite_cases(table)
+    classes = reset_classes(config, cases)
+    stage = trial_stages(table, classes, index, config)
+    check(table, stage, classes, index)
+    types = np.asarray(cases.object_type)
+    lines = [f"# {folder}: {len(index)} cases"]
+    for t, kind in enumerate(case_lib.OBJECT_TYPES):
+        mine = types == t
+        lines.append(
+            f"{kind}: {mine.sum()} cases, knocked over {np.sum(classes['knocked over'] & mine)}, "
+            f"a finger at its limit {np.sum(classes['finger at its limit'] & mine & ~classes['knocked over'])}"
+        )
+    row = np.searchsorted(index, table["case_index"])
+    starts = (stage != 0) & (stage != 1)
+    for framework in dict.fromkeys(table["framework"]):
+        for t, kind in enumerate(case_lib.OBJECT_TYPES):
+            mine = (table["framework"] == framework) & (types[row] == t)
+            if not mine.any():
+                continue
+            lost = ", ".join(
+                f"{s} {100 * np.mean(stage[mine] == i):.1f}" for i, s in enumerate(STAGES)
+            )
+            started = stage[mine & starts]
+            of_started = f"{100 * np.mean(started == -1):.1f} %" if started.size else "-"
+            lines.append(
+                f"{framework} {kind}: held {100 * np.mean(stage[mine] == -1):.1f} %, of the cases "
+                f"that start {of_started}; lost (% of trials): {lost}"
+            )
+    return lines
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folders", nargs="+", help="eval.py output folders (cases.csv[.gz])")
+    args = parser.parse_args(argv)
+    for folder in args.folders:
+        try:
+            lines = stage_report(folder)
+        except (FileNotFoundError, ValueError) as error:
+            parser.error(str(error))
+        print("\n".join(lines), flush=True)
+
+
+if __name__ == "__main__":
+    main()
