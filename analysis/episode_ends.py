@@ -9,9 +9,13 @@ policy does). This script re-runs eval.py's reset on each evaluation's cases (ev
 reset does not depend on the policy) to find both kinds, checks them against the evaluation's own
 `reset_unstable` and episode lengths, and prints per framework and object type: % held, % held of
 the cases that start, and the % of trials lost at each stage (cases.csv's `episode_length` is the
-step the episode ended at). Usage:
+step the episode ended at). With `--causes ACTORS --framework F --seeds ...` it re-runs those
+models of an export on the first folder's cases (eval.py's keys: the same episodes, checked by their
+lengths) and says which rule ended each early end in refinement: the object moved, a finger past
+its limit, or both. Usage:
 
     .venv/bin/python analysis/episode_ends.py EVAL_FOLDER [EVAL_FOLDER ...]
+    .venv/bin/python analysis/episode_ends.py EVAL_FOLDER --causes ACTORS --framework F --seeds 0 1
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import numpy as np
 
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.grasp_env import EnvConfig
-from mjxgrasp.evaluate import report, runner
+from mjxgrasp.evaluate import export, report, runner
 
 STAGES = ("knocked over", "finger at its limit", "refine", "lift", "hold")
 
@@ -126,10 +130,69 @@ def stage_report(folder: str, config: EnvConfig | None = None) -> list[str]:
     return lines
 
 
+def refine_end_causes(folder: str, actors_dir: str, framework: str, seeds: list[int]) -> list[str]:
+    """Which rule ended each refinement that ended early, for `seeds` of `framework` in the
+    export `actors_dir`, on the cases of the evaluation `folder` (which holds those models)."""
+    table = report.read_cases_csv(report.cases_file(folder))
+    index, cases = suite_cases(table)
+    all_seeds, params = export.load_exported_actors(actors_dir)[framework]
+    config = export.exported_study_config(actors_dir)
+    (group,) = runner.trained_groups(config, {framework: (all_seeds, params)})
+    cfg = group.env_config
+    env = runner.case_env(cfg, cases)
+    start = jax.jit(lambda: runner.start_states(env, cases))()
+    _, key_policy = runner.split_eval_key(runner.eval_key())
+
+    @jax.jit
+    def ends(actor, seed):
+        key = runner.model_key(key_policy, seed)
+        final, _ = runner.rollout(env, runner.trained_policy, actor, key, start)
+        readout = env.physics.sense(final.data)
+        shift = jax.numpy.linalg.norm(readout.obj_pos - start.info["object_start_pos"], axis=-1)
+        return final.info["step"], shift, jax.numpy.max(readout.joint_pos[:, :3], -1)
+
+    types = np.asarray(cases.object_type)
+    counts: dict[str, np.ndarray] = {}
+    for seed in seeds:
+        position = int(np.flatnonzero(all_seeds == seed)[0])
+        actor = jax.tree_util.tree_map(lambda x, i=position: x[i], params)
+        length, shift, proximal = (np.asarray(v) for v in ends(actor, seed))
+        mine = (table["framework"] == framework) & (table["seed"] == seed)
+        expected = table["episode_length"][mine][np.argsort(table["case_index"][mine])]
+        if not np.array_equal(length, expected):
+            raise SystemExit(f"seed {seed}: the re-run's episode lengths are not the evaluation's")
+        started = ~np.asarray(start.info["reset_unstable"]) & (length > 1)
+        early = started & (length <= cfg.refine_steps)
+        moved, finger = shift > cfg.max_object_shift, proximal > cfg.max_proximal_angle
+        for name, rule in (
+            ("object moved", moved & ~finger),
+            ("finger past its limit", finger & ~moved),
+            ("both", moved & finger),
+        ):
+            counts.setdefault(name, np.zeros(len(case_lib.OBJECT_TYPES), int))
+            counts[name] += np.bincount(types[early & rule], minlength=len(case_lib.OBJECT_TYPES))
+    lines = [f"# {framework} seeds {seeds} on {folder}: early ends in refinement, by rule"]
+    for t, kind in enumerate(case_lib.OBJECT_TYPES):
+        trials = len(seeds) * np.sum(types == t)
+        cells = ", ".join(f"{name} {c[t]}" for name, c in counts.items())
+        lines.append(f"{kind} ({trials} trials): {cells}")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="+", help="eval.py output folders (cases.csv[.gz])")
+    parser.add_argument("--causes", metavar="ACTORS", help="an export folder of the models")
+    parser.add_argument("--framework", default="epsdelta-full")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
     args = parser.parse_args(argv)
+    if args.causes:
+        try:
+            lines = refine_end_causes(args.folders[0], args.causes, args.framework, args.seeds)
+        except (FileNotFoundError, ValueError, KeyError) as error:
+            parser.error(str(error))
+        print("\n".join(lines), flush=True)
+        return
     for folder in args.folders:
         try:
             lines = stage_report(folder)

@@ -4,7 +4,9 @@ For each suite (the project's, the thesis's 240 cases, and suites drawn with `--
 each protocol it runs eval.py's start states (the reset with eval.py's key) and the zero action
 (close until contact, scripted lift and hold), and prints per object type: success over all cases,
 success over the cases the reset leaves standing, how many cases are still knocked over after the
-last try and how many stood only on a retry. The protocols:
+last try, how many stood only on a retry, and how many standing ones end at the first step (a
+finger closed to its limit in the reset: the 3-rad rule ends the episode whatever the policy
+does; analysis/episode_ends.py reads the joints). The protocols:
 
 - before: the grip squeezes 0.2 rad past the contact, a knocked-over case is retried 3 times along
   the same straight approach (the same physics: it falls every time);
@@ -38,26 +40,29 @@ PROTOCOLS = {
 
 
 def protocol_outcome(config: EnvConfig, cases: case_lib.GraspCase) -> dict[str, np.ndarray]:
-    """Per case: reset tries, still knocked over, held by the zero action."""
-    columns = ("sustained_holding", "reset_unstable", "reset_tries")
+    """Per case: reset tries, still knocked over, held by the zero action, episode length."""
+    columns = ("sustained_holding", "reset_unstable", "reset_tries", "episode_length")
     outcome = runner.zero_action_outcomes(config, cases, columns)
     return {
         "tries": outcome["reset_tries"].astype(int),
         "unstable": outcome["reset_unstable"] > 0.5,
         "held": outcome["sustained_holding"] > 0.5,
+        "length": outcome["episode_length"].astype(int),
     }
 
 
 def report(name: str, cases: case_lib.GraspCase, outcome: dict[str, np.ndarray]) -> str:
     held, unstable, tries = outcome["held"], outcome["unstable"], outcome["tries"]
+    first_step = ~unstable & (outcome["length"] <= 1)
     parts = []
     for t, type_name in enumerate(case_lib.OBJECT_TYPES):
-        rows = cases.object_type == t
+        rows = np.asarray(cases.object_type) == t
         standing = rows & ~unstable
         parts.append(
             f"{type_name} {100 * held[rows].mean():.1f} % (standing {100 * held[standing].mean():.1f} % "
             f"of {standing.sum()}; knocked over {unstable[rows].sum()}, "
-            f"stood on a retry {(rows & ~unstable & (tries > 1)).sum()})"
+            f"stood on a retry {(rows & ~unstable & (tries > 1)).sum()}, "
+            f"standing but over at the first step {(rows & first_step).sum()})"
         )
     return f"{name}: " + " | ".join(parts)
 

@@ -187,3 +187,55 @@ def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
     table["reset_unstable"][:] = 0.0
     with pytest.raises(SystemExit, match="knocks over other cases"):
         ends.check(table, stage, classes, index)
+
+
+def test_episode_ends_name_the_rule_that_ended_each_early_refinement(tmp_path):
+    """Committed models (results/study-40) on two cuboids that their seed 0 pushes out of the
+    grasp in refinement on the project's suite (rows 167 and 239) and a sphere it holds: the
+    re-run gives eval.py's episodes, and each early end is one of the env's two rules."""
+    from mjxgrasp.env import cases as case_lib
+    from mjxgrasp.evaluate import cli
+
+    actors = os.path.join(ROOT, "results", "study-40", "eval-suite", "actors")
+    suite = case_lib.load_cases(os.path.join(ROOT, "configs", "test_suite.csv"))
+    picked = jax.tree_util.tree_map(lambda x: np.asarray(x)[[167, 239, 0]], suite)
+    case_lib.save_cases(tmp_path / "cases.csv", picked)
+    out = tmp_path / "eval"
+    argv = [
+        "--actors",
+        actors,
+        "--frameworks",
+        "epsdelta-full",
+        "--cases",
+        str(tmp_path / "cases.csv"),
+    ]
+    assert cli.main([*argv, "--out", str(out), "--no-plots", "--no-progress"]) == 0
+    table = report.read_cases_csv(str(out / "cases.csv"))
+    seed0 = table["seed"] == 0
+    order = np.argsort(table["case_index"][seed0])
+    lengths = table["episode_length"][seed0][order]
+    assert lengths[0] <= 15 and lengths[1] <= 15 and lengths[2] == 27  # 2 refinements end early
+    lines = _script("episode_ends").refine_end_causes(str(out), actors, "epsdelta-full", [0])
+    box = next(line for line in lines if line.startswith("box"))
+    counts = [int(cell.rsplit(" ", 1)[1]) for cell in box.split(": ", 1)[1].split(", ")]
+    assert box.startswith("box (2 trials)") and sum(counts) == 2
+    assert "sphere (1 trials): object moved 0, finger past its limit 0, both 0" in lines
+
+
+def test_reset_protocol_report_counts_each_kind_of_reset():
+    protocol = _script("reset_protocol")
+    cases = type("Cases", (), {"object_type": np.array([0, 0, 0, 0, 1, 2])})()
+    outcome = {
+        "held": np.array([True, False, False, True, True, False]),
+        "unstable": np.array([False, True, False, False, False, False]),
+        "tries": np.array([1, 8, 1, 3, 1, 2]),
+        "length": np.array([27, 1, 1, 27, 27, 21]),
+    }
+    line = protocol.report("suite", cases, outcome)
+    assert line == (
+        "suite: box 50.0 % (standing 66.7 % of 3; knocked over 1, stood on a retry 1, "
+        "standing but over at the first step 1) | cylinder 100.0 % (standing 100.0 % of 1; "
+        "knocked over 0, stood on a retry 0, standing but over at the first step 0) | "
+        "sphere 0.0 % (standing 0.0 % of 1; knocked over 0, stood on a retry 1, standing but "
+        "over at the first step 0)"
+    )
