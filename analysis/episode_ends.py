@@ -97,6 +97,8 @@ def check(table: dict[str, np.ndarray], stage: np.ndarray, classes, index) -> No
 
 
 def stage_report(folder: str, config: EnvConfig | None = None) -> list[str]:
+    """The report of one evaluation, its reset re-run under `config` (default: EnvConfig(),
+    the test protocol of the 40-seed study; `check` refuses a reset that is not the evaluation's)."""
     config = config or EnvConfig()
     table = report.read_cases_csv(report.cases_file(folder))
     index, cases = suite_cases(table)
