@@ -3,15 +3,21 @@
 # back-end now writes the object's dof_M0 / subtree mass, and the spheres' fields to the sphere;
 # docs/physics.md). The models were trained under the old physics; this measures what the
 # corrected physics does to the same actors. Output: results/physics-fix/<name>/ (eval.py's).
-# OUT=results/earlier-studies re-runs the same under today's physics and test protocol (issue 19's
-# grip and retries), for the comparison with the 40-seed study; with FRESH_SEED set, also on
-# the fresh suite of that seed.
+# OUT=results/earlier-studies PROTOCOL=current re-runs the same under today's physics and test
+# protocol (issue 19's grip and retries: eval.py --test-protocol current), for the comparison
+# with the 40-seed study; with FRESH_SEED set, also on the fresh suite of that seed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 py=.venv/bin/python
 paper=../shared/reference/paper_test_cases.csv
 out=${OUT:-results/physics-fix}
-run() { local name=$1; shift; [ -f "$out/$name/summary.md" ] || $py eval.py --no-plots --physics c --out "$out/$name" "$@"; }
+protocol=${PROTOCOL:-trained}
+run() {
+    local name=$1
+    shift
+    [ -f "$out/$name/summary.md" ] ||
+        $py eval.py --no-plots --physics c --test-protocol "$protocol" --out "$out/$name" "$@"
+}
 run scripted-suite --policy scripted
 run scripted-paper --policy scripted --cases "$paper"
 run cpu-study-suite --actors results/cpu-study/eval-suite/actors

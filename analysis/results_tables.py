@@ -19,7 +19,7 @@ by tables built from the summaries (no figure is typed by hand). Usage:
 Baselines (scripted, random) come from `--baselines` (default: `baselines` beside RESULTS); with
 `--block NAME` the markers are `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->`.
 `--earlier FOLDER` puts the 4- and 8-seed studies, re-run under today's physics and protocol
-(FOLDER, `OUT=FOLDER bash analysis/physics_fix_reeval.sh`), beside the 40 seeds of RESULTS and
+(FOLDER, `OUT=FOLDER PROTOCOL=current bash analysis/physics_fix_reeval.sh`), beside the 40 seeds of RESULTS and
 the range of its disjoint 4-seed groups. `--attempts` tabulates every `fix-NAME/` folder of eval.py output under RESULTS (the attempts of
 analysis/attempts.sh, configs/fix-NAME.toml) against the same framework in `--reference`, the
 trained models paired with the reference's on the same (seed, case) trials; a reference named
@@ -445,8 +445,8 @@ def physics_fix(results: str) -> str:
 
 
 EARLIER_STUDIES = (
-    ("cpu-study", "cpu-study: 4 seeds, thesis settings, trained under the old physics"),
-    ("cpu-study-wrist", "cpu-study-wrist: 8 seeds, half wrist scales, the old physics"),
+    ("cpu-study", "cpu-study: 4 seeds, thesis settings, trained under the old physics and protocol"),
+    ("cpu-study-wrist", "cpu-study-wrist: 8 seeds, half wrist scales, the same"),
 )
 
 

@@ -117,7 +117,7 @@ eval)
     $py eval.py --policy scripted --cases "$paper" --out "$base/scripted-paper" --force --no-progress
     $py eval.py --policy scripted --suite-seed "$FRESH_SEED" --out "$base/scripted-fresh" --force --no-progress
     # the 4- and 8-seed studies' models on the same three suites, for the comparison with these
-    FRESH_SEED=$FRESH_SEED OUT=results/earlier-studies bash analysis/physics_fix_reeval.sh
+    FRESH_SEED=$FRESH_SEED OUT=results/earlier-studies PROTOCOL=current bash analysis/physics_fix_reeval.sh
     ;;
 *)
     usage

@@ -2,6 +2,7 @@
 every output exists and agrees with the others; the statistics against scipy; bad input."""
 
 import csv
+import dataclasses
 import gzip
 import json
 import os
@@ -477,3 +478,34 @@ def test_frameworks_evaluated_apart_merge_into_the_joint_evaluation(
     assert "differ in policy" in capsys.readouterr().err
     assert merge.main([str(tmp_path / "bad"), parts[1], str(tmp_path)]) == 2
     assert "no summary.json" in capsys.readouterr().err
+
+
+def test_test_protocol_current_puts_todays_reset_on_older_models():
+    """The committed 4-seed study was trained (and is evaluated by default) under the protocol
+    before issue 19; --test-protocol current gives it today's grip and retries, nothing else."""
+    actors = os.path.join(
+        os.path.dirname(__file__), "..", "results", "cpu-study", "eval-suite", "actors"
+    )
+    parser = cli.build_parser()
+    base = ["--actors", actors, "--frameworks", "epsdelta-full"]
+    groups, info, config = cli._groups(parser.parse_args(base))
+    (trained,) = groups
+    assert (trained.env_config.contact_squeeze, trained.env_config.case_reset_tries) == (0.2, 3)
+    groups, info, current = cli._groups(parser.parse_args([*base, "--test-protocol", "current"]))
+    (today,) = groups
+    assert info["test_protocol"] == "current"
+    for field in ("contact_squeeze", "case_reset_tries", "retry_max_bow", "retry_min_pace"):
+        assert getattr(today.env_config, field) == getattr(EnvConfig(), field)
+    untouched = dataclasses.replace(
+        today.env_config,
+        **{
+            f: getattr(trained.env_config, f)
+            for f in ("contact_squeeze", "case_reset_tries", "retry_max_bow", "retry_min_pace")
+        },
+    )
+    assert untouched == trained.env_config  # the action scales, rewards, physics as trained
+    assert current.fingerprint() != config.fingerprint()
+    with pytest.raises(SystemExit):
+        parser.parse_args([*base, "--test-protocol", "newest"])
+    with pytest.raises(ValueError, match="valid: trained, current"):
+        runner.with_test_protocol(config, "newest")

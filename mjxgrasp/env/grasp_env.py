@@ -46,6 +46,9 @@ from mjxgrasp.scene.objects import ObjectParams, object_height
 from mjxgrasp.tree import select_leading
 
 REFINE, LIFT, HOLD, ENDED = 0, 1, 2, 3
+# the test protocol: how a test case's reset grips and retries (issue 19 changed all four);
+# eval.py --test-protocol current puts today's values on models trained under older ones
+TEST_PROTOCOL_FIELDS = ("contact_squeeze", "case_reset_tries", "retry_max_bow", "retry_min_pace")
 # increments of the command: wrist translation (3), wrist rotation (3), proximal fingers (3)
 ACTION_SIZE = CTRL_DIM
 GRAVITY = 9.81

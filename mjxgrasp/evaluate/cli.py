@@ -80,6 +80,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--physics", default="auto", choices=BACKENDS, help=BACKEND_HELP)
     parser.add_argument(
+        "--test-protocol",
+        default="trained",
+        choices=runner.TEST_PROTOCOLS,
+        help="the reset's grip and retries of test cases: as saved with the models, or today's "
+        "defaults (to compare models trained under an older protocol with newer ones)",
+    )
+    parser.add_argument(
         "--render", type=int, default=0, metavar="N", help="GIFs of N episodes per framework"
     )
     parser.add_argument(
@@ -126,11 +133,12 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
 def _groups(args: argparse.Namespace) -> tuple[list[runner.ModelGroup], dict, StudyConfig]:
     """The model groups to test, what the summary says about where they came from, and the
     study config their env is built from."""
-    info: dict = {"policy": args.policy}
+    info: dict = {"policy": args.policy, "test_protocol": args.test_protocol}
     if args.policy != "trained":
         config = StudyConfig()
         if args.run:
             config, _ = runner.load_run(args.run)
+        config = runner.with_test_protocol(config, args.test_protocol)
         return runner.baseline_groups(args.policy, args.seeds, config.env), info, config
     if args.run:
         config, meta = runner.load_run(args.run)
@@ -153,6 +161,7 @@ def _groups(args: argparse.Namespace) -> tuple[list[runner.ModelGroup], dict, St
         if missing:
             raise ValueError(f"frameworks {missing} are not in the run; it has {list(actors)}")
         actors = {f: actors[f] for f in wanted}
+    config = runner.with_test_protocol(config, args.test_protocol)
     return runner.trained_groups(config, actors), info, config
 
 

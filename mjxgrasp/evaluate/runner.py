@@ -29,7 +29,13 @@ import numpy as np
 
 from mjxgrasp.agent.networks import actor_apply
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import ACTION_SIZE, EnvConfig, GraspRefineEnv, State
+from mjxgrasp.env.grasp_env import (
+    ACTION_SIZE,
+    TEST_PROTOCOL_FIELDS,
+    EnvConfig,
+    GraspRefineEnv,
+    State,
+)
 from mjxgrasp.train.checkpoint import CheckpointError, load_meta
 from mjxgrasp.train.config import StudyConfig, load_run_config
 from mjxgrasp.train.frameworks import FRAMEWORKS
@@ -101,6 +107,22 @@ def load_run(run_dir: str) -> tuple[StudyConfig, dict]:
             f"and {config.fingerprint()})"
         )
     return config, meta
+
+
+TEST_PROTOCOLS = ("trained", "current")
+
+
+def with_test_protocol(config: StudyConfig, protocol: str) -> StudyConfig:
+    """`config` under a test protocol: "trained" keeps the one saved with the models, "current"
+    takes today's EnvConfig defaults for TEST_PROTOCOL_FIELDS (the reset's grip and retries),
+    the rest (action scales, physics, rewards) as the models were trained."""
+    if protocol not in TEST_PROTOCOLS:
+        raise ValueError(f"unknown test protocol {protocol!r}; valid: {', '.join(TEST_PROTOCOLS)}")
+    if protocol == "trained":
+        return config
+    today = EnvConfig()
+    env = dataclasses.replace(config.env, **{f: getattr(today, f) for f in TEST_PROTOCOL_FIELDS})
+    return dataclasses.replace(config, env=env)
 
 
 def baseline_groups(
