@@ -445,7 +445,10 @@ def physics_fix(results: str) -> str:
 
 
 EARLIER_STUDIES = (
-    ("cpu-study", "cpu-study: 4 seeds, thesis settings, trained under the old physics and protocol"),
+    (
+        "cpu-study",
+        "cpu-study: 4 seeds, thesis settings, trained under the old physics and protocol",
+    ),
     ("cpu-study-wrist", "cpu-study-wrist: 8 seeds, half wrist scales, the same"),
 )
 
