@@ -21,7 +21,8 @@
 # gzipped) and merged by eval (python -m mjxgrasp.evaluate.merge: the rows and figures of one
 # evaluation of every framework, tests/test_eval.py); eval evaluates any part not yet done, and
 # refuses to draw the fresh suite before every part is collected (PARTIAL=1 overrides). It also
-# runs the 4- and 8-seed studies' models on the three suites (results/earlier-studies).
+# runs the 4- and 8-seed studies' models on the three suites (results/earlier-studies; for
+# NAME=study-40 only).
 set -euo pipefail
 shopt -s nullglob
 cd "$(dirname "$0")/.."
@@ -116,8 +117,11 @@ eval)
     $py eval.py --policy scripted --out "$base/scripted-suite" --force --no-progress
     $py eval.py --policy scripted --cases "$paper" --out "$base/scripted-paper" --force --no-progress
     $py eval.py --policy scripted --suite-seed "$FRESH_SEED" --out "$base/scripted-fresh" --force --no-progress
-    # the 4- and 8-seed studies' models on the same three suites, for the comparison with these
-    FRESH_SEED=$FRESH_SEED OUT=results/earlier-studies PROTOCOL=current bash analysis/physics_fix_reeval.sh
+    # the 4- and 8-seed studies' models on the same three suites, for the comparison with the
+    # thesis-settings study (its fresh seed only: results/earlier-studies holds one fresh suite)
+    if [[ $name == study-40 ]]; then
+        FRESH_SEED=$FRESH_SEED OUT=results/earlier-studies PROTOCOL=current bash analysis/physics_fix_reeval.sh
+    fi
     ;;
 *)
     usage
