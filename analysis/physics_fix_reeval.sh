@@ -25,6 +25,13 @@ run cpu-study-wrist-suite --actors results/cpu-study-wrist/eval-suite/actors
 run cpu-study-paper --actors results/cpu-study/eval-suite/actors --cases "$paper"
 run cpu-study-wrist-paper --actors results/cpu-study-wrist/eval-suite/actors --cases "$paper"
 if [[ -n ${FRESH_SEED:-} ]]; then
+    shopt -s nullglob
+    for done_before in "$out"/*-fresh/summary.json; do
+        grep -q "seed=$FRESH_SEED," "$done_before" || {
+            echo "$done_before holds another fresh suite than seed $FRESH_SEED's" >&2
+            exit 2
+        }
+    done
     run scripted-fresh --policy scripted --suite-seed "$FRESH_SEED"
     run cpu-study-fresh --actors results/cpu-study/eval-suite/actors --suite-seed "$FRESH_SEED"
     run cpu-study-wrist-fresh --actors results/cpu-study-wrist/eval-suite/actors --suite-seed "$FRESH_SEED"
