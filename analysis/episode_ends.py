@@ -21,8 +21,6 @@ its limit, or both. Usage:
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 
 import jax
 import numpy as np
@@ -35,19 +33,9 @@ STAGES = ("knocked over", "finger at its limit", "refine", "lift", "hold")
 
 
 def suite_cases(table: dict[str, np.ndarray]) -> tuple[np.ndarray, case_lib.GraspCase]:
-    """The distinct cases of an evaluation (by case_index) rebuilt from its case columns."""
-    index, first = np.unique(table["case_index"], return_index=True)
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "cases.csv")
-        with open(path, "w") as handle:
-            handle.write(",".join(case_lib.CSV_COLUMNS) + "\n")
-            for row in first:
-                cells = [
-                    str(table[c][row]) if c == "object_type" else repr(float(table[c][row]))
-                    for c in case_lib.CSV_COLUMNS
-                ]
-                handle.write(",".join(cells) + "\n")
-        return index, case_lib.load_cases(path)
+    """The distinct cases of an evaluation (sorted case_index, the cases) from its case columns."""
+    columns = report.case_columns(table)
+    return columns["case_index"], case_lib.cases_from_columns(columns)
 
 
 def reset_classes(config: EnvConfig, cases: case_lib.GraspCase) -> dict[str, np.ndarray]:
@@ -63,15 +51,15 @@ def reset_classes(config: EnvConfig, cases: case_lib.GraspCase) -> dict[str, np.
 
 
 def trial_stages(
-    table: dict[str, np.ndarray], classes: dict[str, np.ndarray], index: np.ndarray, config
+    table: dict[str, np.ndarray], classes: dict[str, np.ndarray], row: np.ndarray, config
 ) -> np.ndarray:
-    """Each trial's stage of STAGES where it was lost, -1 where held."""
-    row = np.searchsorted(index, table["case_index"])
+    """Each trial's stage of STAGES where it was lost, -1 where held (`row`: each trial's case
+    in the order of `classes`)."""
     knocked = classes["knocked over"][row]
     limit = classes["finger at its limit"][row] & ~knocked
     length = table["episode_length"]
     held = table["sustained_holding"] > 0.5
-    stage = np.select(
+    return np.select(
         [
             held,
             knocked,
@@ -82,17 +70,14 @@ def trial_stages(
         [-1, 0, 1, 2, 3],
         4,
     )
-    return stage
 
 
-def check(table: dict[str, np.ndarray], stage: np.ndarray, classes, index) -> None:
+def check(table: dict[str, np.ndarray], stage: np.ndarray, classes, row: np.ndarray) -> None:
     """The reset here must be the evaluation's: its knocked-over cases and first-step ends."""
-    row = np.searchsorted(index, table["case_index"])
     knocked = classes["knocked over"][row]
     if not np.array_equal(knocked, table["reset_unstable"] > 0.5):
         raise SystemExit("the reset here knocks over other cases than the evaluation's")
-    limit = (stage == 1) & ~knocked
-    if np.any(table["episode_length"][limit] > 1):
+    if np.any(table["episode_length"][stage == 1] > 1):
         raise SystemExit("a case with a finger at its limit after the reset outlived step 1")
 
 
@@ -103,8 +88,9 @@ def stage_report(folder: str, config: EnvConfig | None = None) -> list[str]:
     table = report.read_cases_csv(report.cases_file(folder))
     index, cases = suite_cases(table)
     classes = reset_classes(config, cases)
-    stage = trial_stages(table, classes, index, config)
-    check(table, stage, classes, index)
+    row = np.searchsorted(index, table["case_index"])
+    stage = trial_stages(table, classes, row, config)
+    check(table, stage, classes, row)
     types = np.asarray(cases.object_type)
     lines = [f"# {folder}: {len(index)} cases"]
     for t, kind in enumerate(case_lib.OBJECT_TYPES):
@@ -113,7 +99,6 @@ def stage_report(folder: str, config: EnvConfig | None = None) -> list[str]:
             f"{kind}: {mine.sum()} cases, knocked over {np.sum(classes['knocked over'] & mine)}, "
             f"a finger at its limit {np.sum(classes['finger at its limit'] & mine & ~classes['knocked over'])}"
         )
-    row = np.searchsorted(index, table["case_index"])
     starts = (stage != 0) & (stage != 1)
     for framework in dict.fromkeys(table["framework"]):
         for t, kind in enumerate(case_lib.OBJECT_TYPES):
@@ -136,7 +121,7 @@ def refine_end_causes(folder: str, actors_dir: str, framework: str, seeds: list[
     """Which rule ended each refinement that ended early, for `seeds` of `framework` in the
     export `actors_dir`, on the cases of the evaluation `folder` (which holds those models)."""
     table = report.read_cases_csv(report.cases_file(folder))
-    index, cases = suite_cases(table)
+    _, cases = suite_cases(table)
     all_seeds, params = export.load_exported_actors(actors_dir)[framework]
     config = export.exported_study_config(actors_dir)
     (group,) = runner.trained_groups(config, {framework: (all_seeds, params)})
@@ -146,6 +131,7 @@ def refine_end_causes(folder: str, actors_dir: str, framework: str, seeds: list[
     _, key_policy = runner.split_eval_key(runner.eval_key())
 
     @jax.jit
+    @jax.vmap
     def ends(actor, seed):
         key = runner.model_key(key_policy, seed)
         final, _ = runner.rollout(env, runner.trained_policy, actor, key, start)
@@ -153,26 +139,29 @@ def refine_end_causes(folder: str, actors_dir: str, framework: str, seeds: list[
         shift = jax.numpy.linalg.norm(readout.obj_pos - start.info["object_start_pos"], axis=-1)
         return final.info["step"], shift, jax.numpy.max(readout.joint_pos[:, :3], -1)
 
-    types = np.asarray(cases.object_type)
-    counts: dict[str, np.ndarray] = {}
-    for seed in seeds:
-        position = int(np.flatnonzero(all_seeds == seed)[0])
-        actor = jax.tree_util.tree_map(lambda x, i=position: x[i], params)
-        length, shift, proximal = (np.asarray(v) for v in ends(actor, seed))
+    positions = np.array([np.flatnonzero(all_seeds == s)[0] for s in seeds])
+    actors = jax.tree_util.tree_map(lambda x: x[positions], params)
+    length, shift, proximal = (np.asarray(v) for v in ends(actors, np.asarray(seeds)))
+    for seed, lengths in zip(seeds, length, strict=True):
         mine = (table["framework"] == framework) & (table["seed"] == seed)
-        expected = table["episode_length"][mine][np.argsort(table["case_index"][mine])]
-        if not np.array_equal(length, expected):
+        if not np.array_equal(
+            lengths, table["episode_length"][mine][np.argsort(table["case_index"][mine])]
+        ):
             raise SystemExit(f"seed {seed}: the re-run's episode lengths are not the evaluation's")
-        started = ~np.asarray(start.info["reset_unstable"]) & (length > 1)
-        early = started & (length <= cfg.refine_steps)
-        moved, finger = shift > cfg.max_object_shift, proximal > cfg.max_proximal_angle
+    started = ~np.asarray(start.info["reset_unstable"]) & (length > 1)
+    early = started & (length <= cfg.refine_steps)
+    moved, finger = shift > cfg.max_object_shift, proximal > cfg.max_proximal_angle
+    types = np.broadcast_to(np.asarray(cases.object_type), length.shape)
+    kinds = len(case_lib.OBJECT_TYPES)
+    counts = {
+        name: np.bincount(types[early & rule], minlength=kinds)
         for name, rule in (
             ("object moved", moved & ~finger),
             ("finger past its limit", finger & ~moved),
             ("both", moved & finger),
-        ):
-            counts.setdefault(name, np.zeros(len(case_lib.OBJECT_TYPES), int))
-            counts[name] += np.bincount(types[early & rule], minlength=len(case_lib.OBJECT_TYPES))
+        )
+    }
+    types = np.asarray(cases.object_type)
     lines = [f"# {framework} seeds {seeds} on {folder}: early ends in refinement, by rule"]
     for t, kind in enumerate(case_lib.OBJECT_TYPES):
         trials = len(seeds) * np.sum(types == t)

@@ -40,7 +40,6 @@ import numpy as np
 
 from mjxgrasp.env.cases import CASE_LETTERS
 from mjxgrasp.evaluate import report, stats, thesis
-from mjxgrasp.evaluate.stats import seed_groups, seed_rates, select_seeds
 
 BEGIN, END = "<!-- tables:begin -->", "<!-- tables:end -->"
 GROUPS = ("box", "cylinder", "sphere", "all")
@@ -190,15 +189,21 @@ def _exact(mean: float | None) -> str:
     return "(no cases)" if mean is None else f"{100 * mean:.2f} %"
 
 
+def _evaluated_suites(results: str):
+    """(suffix, description, folder, summary) of each suite of SUITES evaluated under RESULTS
+    (`RESULTS/eval-SUFFIX/summary.json`)."""
+    for suffix, description in SUITES:
+        folder = os.path.join(results, f"eval-{suffix}")
+        run = _load(os.path.join(folder, "summary.json"))
+        if run is not None:
+            yield suffix, description, folder, run
+
+
 def build(results: str, base: str, per_case: bool = False) -> str:
     """The success, goal and ordering tables of each suite evaluated under RESULTS; with
     `per_case` also the standing cuboids and cylinders and success per error case and type."""
     parts: list[str] = []
-    for suffix, description in SUITES:
-        folder = os.path.join(results, f"eval-{suffix}")
-        run = _load(os.path.join(folder, "summary.json"))
-        if run is None:
-            continue
+    for suffix, description, folder, run in _evaluated_suites(results):
         found = [
             (policy, os.path.join(base, f"{policy}-{suffix}"))
             for policy in ("scripted", "random")
@@ -466,32 +471,26 @@ def earlier_studies(results: str, earlier: str, sizes: tuple[int, ...] = (4, 8))
     the zero action under today's physics and test protocol, the same cases), per framework and
     per thesis ordering, with what disjoint groups of `sizes` of RESULTS's seeds find."""
     out = []
-    for suite, label in SUITES:
-        folder = os.path.join(results, f"eval-{suite}")
-        run = _load(os.path.join(folder, "summary.json"))
-        if run is None:
-            continue
+    for suite, label, folder, run in _evaluated_suites(results):
         others = [
             (note, _load(os.path.join(earlier, f"{name}-{suite}", "summary.json")))
             for name, note in EARLIER_STUDIES
         ]
         table = report.read_cases_csv(report.cases_file(folder))
-        seeds = np.unique(table["seed"])
-        groups = {k: seed_groups(seeds, k) for k in sizes}
-        heads = [note for note, _ in others] + [f"{len(seeds)} seeds, these models"]
-        heads += [f"{len(g)} groups of {k} seeds" for k, g in groups.items()]
+        seeds = len(np.unique(table["seed"]))
+        rates = {k: report.group_rates(table, k) for k in sizes}
+        heads = [note for note, _ in others] + [f"{seeds} seeds, these models"]
+        heads += [f"{seeds // k} groups of {k} seeds" for k in sizes]
         rule = "| --- |" + " --- |" * len(heads)
         out += [
             f"On {label}, % sustained holding of all objects ± 2 SE over seeds, every model under "
             f"today's physics and test protocol; groups of k seeds: the range of the means of "
-            f"disjoint groups of consecutive seeds of the {len(seeds)}:",
+            f"disjoint groups of consecutive seeds of the {seeds}:",
             "",
             "| framework | " + " | ".join(heads) + " |",
             rule,
         ]
         for framework, f in run["frameworks"].items():
-            mine = table["framework"] == framework
-            own, rates = seed_rates(table["sustained_holding"][mine], table["seed"][mine])
             cells = [
                 _pct(o["frameworks"][framework]["success"]["all"])
                 if o and framework in o["frameworks"]
@@ -499,27 +498,24 @@ def earlier_studies(results: str, earlier: str, sizes: tuple[int, ...] = (4, 8))
                 for _, o in others
             ]
             cells.append(_pct(f["success"]["all"]))
-            for found in groups.values():
-                means = [100 * rates[np.isin(own, g)].mean() for g in found]
-                cells.append(f"{min(means):.1f}-{max(means):.1f}")
+            for k in sizes:
+                means = 100 * np.array(rates[k][framework])
+                cells.append(f"{means.min():.1f}-{means.max():.1f}")
             out.append(f"| {framework} | " + " | ".join(cells) + " |")
         zero = _load(os.path.join(earlier, f"scripted-{suite}", "summary.json"))
         for z in (zero or {}).get("frameworks", {}).values():
-            cells = [_pct(z["success"]["all"])] * (len(others) + 1) + ["-"] * len(groups)
+            cells = [_pct(z["success"]["all"])] * (len(others) + 1) + ["-"] * len(sizes)
             out.append("| *zero action* | " + " | ".join(cells) + " |")
         out += [
             "",
             f"The thesis's orderings on {label}: difference (points) and one-sided p paired over "
-            f"seeds; groups: how many find the {len(seeds)} seeds' sign / p < {SIGNIFICANCE} "
+            f"seeds; groups: how many find the {seeds} seeds' sign / p < {SIGNIFICANCE} "
             "over seeds:",
             "",
             "| ordering (x > y) | " + " | ".join(heads) + " |",
             rule,
         ]
-        tests = {
-            k: [report.t_tests(select_seeds(table, g)) for g in found]
-            for k, found in groups.items()
-        }
+        agreement = {k: report.group_agreement(table, k, SIGNIFICANCE) for k in sizes}
         for t in run["t_tests"]:
             pair = (t["x"], t["y"])
             cells = []
@@ -527,12 +523,9 @@ def earlier_studies(results: str, earlier: str, sizes: tuple[int, ...] = (4, 8))
                 found = [u for u in (o or {}).get("t_tests", []) if (u["x"], u["y"]) == pair]
                 cells.append(_ordering_cell(found[0] if found else None))
             cells.append(_ordering_cell(t))
-            sign = np.sign((t.get("seeds") or {}).get("mean_difference") or 0.0)
-            for in_groups in tests.values():
-                found = [next(u for u in g if (u["x"], u["y"]) == pair)["seeds"] for g in in_groups]
-                same = sum(np.sign(u["mean_difference"]) == sign for u in found)
-                significant = sum(u["p"] < SIGNIFICANCE for u in found)
-                cells.append(f"{same} / {significant}")
+            for k in sizes:
+                a = agreement[k][pair]
+                cells.append(f"{a['same_sign']} / {a['seeds_significant']}")
             out.append(f"| {t['x']} > {t['y']} | " + " | ".join(cells) + " |")
         out.append("")
     return "\n".join(out).rstrip()

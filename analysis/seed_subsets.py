@@ -17,7 +17,7 @@ import argparse
 import numpy as np
 
 from mjxgrasp.evaluate import report
-from mjxgrasp.evaluate.stats import frameworks_in, seed_groups, seed_rates, select_seeds
+from mjxgrasp.evaluate.stats import frameworks_in, seed_rates
 
 ALPHA = 0.01
 
@@ -25,32 +25,28 @@ ALPHA = 0.01
 def subsets_report(table: dict[str, np.ndarray], sizes: list[int]) -> list[str]:
     seeds = np.unique(table["seed"])
     lines = [f"{len(seeds)} seeds; groups: {', '.join(f'{len(seeds) // k} of {k}' for k in sizes)}"]
+    rates = {k: report.group_rates(table, k) for k in sizes}
     for framework in frameworks_in(table):
         mine = table["framework"] == framework
-        own, rates = seed_rates(table["sustained_holding"][mine], table["seed"][mine])
-        cells = [f"{framework}: {100 * rates.mean():.1f} % over all"]
+        _, per_seed = seed_rates(table["sustained_holding"][mine], table["seed"][mine])
+        cells = [f"{framework}: {100 * per_seed.mean():.1f} % over all"]
         for k in sizes:
-            means = [100 * rates[np.isin(own, g)].mean() for g in seed_groups(seeds, k)]
-            cells.append(f"{k}-seed groups {min(means):.1f}-{max(means):.1f} %")
+            means = 100 * np.array(rates[k][framework])
+            cells.append(f"{k}-seed groups {means.min():.1f}-{means.max():.1f} %")
         lines.append(", ".join(cells))
-    full = {(t["x"], t["y"]): t for t in report.t_tests(table)}
-    groups = {
-        k: [report.t_tests(select_seeds(table, g)) for g in seed_groups(seeds, k)] for k in sizes
-    }
-    for (x, y), test in full.items():
-        diff = 100 * test["seeds"]["mean_difference"]
+    agreement = {k: report.group_agreement(table, k, ALPHA) for k in sizes}
+    for test in report.t_tests(table):
+        pair = (test["x"], test["y"])
         cells = [
-            f"{x} > {y}: {diff:+.1f} pts, p {test['seeds']['p']:.2g} over seeds, "
-            f"{test['trials']['p']:.2g} over trials"
+            f"{pair[0]} > {pair[1]}: {100 * test['seeds']['mean_difference']:+.1f} pts, "
+            f"p {test['seeds']['p']:.2g} over seeds, {test['trials']['p']:.2g} over trials"
         ]
         for k in sizes:
-            found = [next(t for t in g if (t["x"], t["y"]) == (x, y)) for g in groups[k]]
-            same = sum(np.sign(t["seeds"]["mean_difference"]) == np.sign(diff) for t in found)
-            seeds_sig = sum(t["seeds"]["p"] < ALPHA for t in found)
-            trials_sig = sum(t["trials"]["p"] < ALPHA for t in found)
+            a = agreement[k][pair]
+            n = a["groups"]
             cells.append(
-                f"{k} seeds: same sign {same}/{len(found)}, p < {ALPHA} over seeds "
-                f"{seeds_sig}/{len(found)}, over trials {trials_sig}/{len(found)}"
+                f"{k} seeds: same sign {a['same_sign']}/{n}, p < {ALPHA} over seeds "
+                f"{a['seeds_significant']}/{n}, over trials {a['trials_significant']}/{n}"
             )
         lines.append(" | ".join(cells))
     return lines

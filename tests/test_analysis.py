@@ -170,7 +170,8 @@ def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
     classes = ends.reset_classes(ends.EnvConfig(), cases)
     np.testing.assert_array_equal(classes["knocked over"], [True, False, False])
     np.testing.assert_array_equal(classes["finger at its limit"], [True, True, False])
-    stage = ends.trial_stages(table, classes, index, ends.EnvConfig())
+    row = np.searchsorted(index, table["case_index"])
+    stage = ends.trial_stages(table, classes, row, ends.EnvConfig())
     np.testing.assert_array_equal(stage, [0, 1, -1])
     lines = ends.stage_report(str(out))
     assert "cylinder: 1 cases, knocked over 1, a finger at its limit 0" in lines
@@ -186,7 +187,7 @@ def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
     # an evaluation whose reset differs from this one's is refused, not tabulated
     table["reset_unstable"][:] = 0.0
     with pytest.raises(SystemExit, match="knocks over other cases"):
-        ends.check(table, stage, classes, index)
+        ends.check(table, stage, classes, row)
 
 
 def test_episode_ends_name_the_rule_that_ended_each_early_refinement(tmp_path):

@@ -43,6 +43,20 @@ def test_round_trip_keeps_every_value(tmp_path):
         np.testing.assert_array_equal(a, b)
 
 
+def test_cases_come_back_from_their_columns():
+    """cases_from_columns inverts case_rows column by column (how the analyses rebuild a suite
+    from an evaluation's cases table)."""
+    cases = C.load_cases(_paper_path())
+    rows = C.case_rows(cases)
+    columns = {c: np.array([r[c] for r in rows]) for c in C.CSV_COLUMNS}
+    again = C.cases_from_columns(columns)
+    for a, b in zip(
+        jax.tree_util.tree_leaves(cases), jax.tree_util.tree_leaves(again), strict=True
+    ):
+        np.testing.assert_array_equal(a, b)
+        assert a.dtype == b.dtype
+
+
 def test_generated_suite_matches_table_4_4():
     suite = C.generate_test_suite(seed=0)
     assert suite.num_cases == 240

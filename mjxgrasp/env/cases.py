@@ -344,6 +344,22 @@ def load_cases(path: str | os.PathLike) -> GraspCase:
     )
 
 
+def cases_from_columns(columns: dict[str, np.ndarray]) -> GraspCase:
+    """Cases from arrays keyed by CSV_COLUMNS (object_type as names), as a cases table of
+    eval.py holds them: the inverse of `case_rows` by column."""
+    return GraspCase(
+        object_type=np.array(
+            [OBJECT_TYPES.index(str(n)) for n in columns["object_type"]], np.int32
+        ),
+        dims=np.stack([columns[f"dimension_{i}"] for i in (1, 2, 3)], -1).astype(np.float64),
+        mass=np.asarray(columns["mass"], np.float64),
+        inertia_scale=np.asarray(columns["inertia_scaling_factor"], np.float64),
+        wrist_error=np.stack([columns[c] for c in WRIST_COLUMNS], -1).astype(np.float64),
+        trans_l2_error=np.asarray(columns["trans_l2_error"], np.float64),
+        rot_l2_error=np.asarray(columns["rot_l2_error"], np.float64),
+    )
+
+
 def case_rows(cases: GraspCase) -> list[dict[str, object]]:
     """The cases as CSV rows (dicts keyed by CSV_COLUMNS)."""
     arrays = jax.tree_util.tree_map(np.asarray, cases)

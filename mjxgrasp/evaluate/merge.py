@@ -46,13 +46,6 @@ def read_part(folder: str) -> tuple[dict, dict[str, np.ndarray]]:
     return meta, report.read_cases_csv(report.cases_file(folder))
 
 
-def _case_columns(table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The case columns of a table by case index (from any one model's rows)."""
-    first = (table["framework"] == table["framework"][0]) & (table["seed"] == table["seed"][0])
-    order = np.argsort(table["case_index"][first], kind="stable")
-    return {c: table[c][first][order] for c in ("case_index", *runner.CASE_COLUMNS)}
-
-
 def merge_tables(
     parts: list[tuple[str, dict, dict[str, np.ndarray]]],
 ) -> tuple[dict, dict[str, np.ndarray]]:
@@ -68,11 +61,11 @@ def merge_tables(
                     f"{folder} and {first_folder} differ in {key} ({meta.get(key)!r} vs "
                     f"{first_meta.get(key)!r}): they did not test the same thing"
                 )
-    reference = _case_columns(first_table)
+    reference = report.case_columns(first_table)
     owner: dict[str, str] = {}
     rows: dict[str, dict[str, np.ndarray]] = {}
     for folder, _, table in parts:
-        mine = _case_columns(table)
+        mine = report.case_columns(table)
         for column, values in reference.items():
             if not np.array_equal(mine[column], values):
                 raise ValueError(

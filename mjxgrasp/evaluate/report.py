@@ -22,12 +22,14 @@ import numpy as np
 from mjxgrasp.constants import OBJECT_TYPES
 from mjxgrasp.env.cases import CASE_LETTERS
 from mjxgrasp.evaluate import thesis
-from mjxgrasp.evaluate.runner import TABLE_COLUMNS, eval_key
+from mjxgrasp.evaluate.runner import CASE_COLUMNS, TABLE_COLUMNS, eval_key
 from mjxgrasp.evaluate.stats import (
     frameworks_in,
     mass_bins,
     paired_t_test,
+    seed_groups,
     seed_rates,
+    select_seeds,
     success_rate,
 )
 
@@ -66,6 +68,13 @@ def cases_file(folder: str) -> str:
         if os.path.isfile(path):
             return path
     raise FileNotFoundError(f"{folder}: no cases.csv or cases.csv.gz (not an eval.py output)")
+
+
+def case_columns(table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The case columns of a cases table by case index (from any one model's rows)."""
+    first = (table["framework"] == table["framework"][0]) & (table["seed"] == table["seed"][0])
+    order = np.argsort(table["case_index"][first], kind="stable")
+    return {c: table[c][first][order] for c in ("case_index", *CASE_COLUMNS)}
 
 
 def read_cases_csv(path: str) -> dict[str, np.ndarray]:
@@ -208,6 +217,38 @@ def t_tests(table: dict[str, np.ndarray]) -> list[dict[str, Any]]:
                 "mean_difference": test.mean_difference,
             }
         out.append(entry)
+    return out
+
+
+def group_rates(table: dict[str, np.ndarray], size: int) -> dict[str, list[float]]:
+    """Each framework's success (mean over its seeds) in each disjoint group of `size`
+    consecutive seeds of the table (stats.seed_groups): what `size`-seed studies would report."""
+    groups = seed_groups(np.unique(table["seed"]), size)
+    out = {}
+    for framework in frameworks_in(table):
+        mine = table["framework"] == framework
+        own, rates = seed_rates(table["sustained_holding"][mine], table["seed"][mine])
+        out[framework] = [float(rates[np.isin(own, g)].mean()) for g in groups]
+    return out
+
+
+def group_agreement(
+    table: dict[str, np.ndarray], size: int, alpha: float
+) -> dict[tuple[str, str], dict[str, int]]:
+    """Per thesis ordering of the table: how many disjoint `size`-seed groups find the whole
+    table's sign (over seeds) and how many find it at p < alpha over seeds and over trials."""
+    groups = [t_tests(select_seeds(table, g)) for g in seed_groups(np.unique(table["seed"]), size)]
+    out = {}
+    for whole in t_tests(table):
+        pair = (whole["x"], whole["y"])
+        sign = np.sign(whole["seeds"]["mean_difference"])
+        found = [next(t for t in g if (t["x"], t["y"]) == pair) for g in groups]
+        out[pair] = {
+            "groups": len(found),
+            "same_sign": sum(np.sign(t["seeds"]["mean_difference"]) == sign for t in found),
+            "seeds_significant": sum(t["seeds"]["p"] < alpha for t in found),
+            "trials_significant": sum(t["trials"]["p"] < alpha for t in found),
+        }
     return out
 
 
