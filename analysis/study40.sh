@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # Issue 19's 40-seed study end to end (docs/RESULTS.md, "The 40-seed study"):
 #   bash analysis/study40.sh part FRAMEWORK              # one framework x 40 seeds (resumes), then collected
+#   bash analysis/study40.sh part FRAMEWORK FIRST COUNT  # or its seeds FIRST .. FIRST+COUNT-1 only
 #   bash analysis/study40.sh status                      # which parts are collected
 #   bash analysis/study40.sh train                       # or the whole study as one run (resumes runs/NAME)
 #   bash analysis/study40.sh eval-part FRAMEWORK         # a collected part on the project's and the thesis's cases
 #   FRESH_SEED=<never used> bash analysis/study40.sh eval  # every model and the zero action on three suites
 # In parts: a CPU session here stops after 3 h, and its work tree (runs/, ignored) is not always
-# there for the next, while one framework's 40 models train in about 2 h. A part trains
-# runs/NAME-parts/FRAMEWORK and, once finished, `python -m mjxgrasp.train.parts collect` keeps
+# there for the next, while one framework's 40 models train in about 2 h (20 in 1 h: a seed range
+# trained apart holds the same models to float rounding, not bit for bit). A part trains
+# runs/NAME-parts/FRAMEWORK[.seeds-SSS-EEE] and, once finished, `python -m mjxgrasp.train.parts collect` keeps
 # its actors (results/NAME/eval-suite/actors), gzipped episode logs and TensorBoard scalars
 # (results/NAME/training) for committing. The parts hold the models one run of the whole study
 # trains, bit for bit (tests/test_study.py::test_a_study_trained_in_parts_holds_the_same_models_as_one_run).
@@ -33,7 +35,7 @@ results=results/$name
 paper=../shared/reference/paper_test_cases.csv
 py=.venv/bin/python
 usage() {
-    echo "usage: bash analysis/study40.sh part FRAMEWORK | eval-part FRAMEWORK | status | train | eval" >&2
+    echo "usage: bash analysis/study40.sh part FRAMEWORK [FIRST COUNT] | eval-part FRAMEWORK | status | train | eval" >&2
     exit 2
 }
 # a collected part on the project's suite and the thesis's cases, unless already done
@@ -49,25 +51,32 @@ eval_part() {
         gzip -n -f "$out/cases.csv"
     done
 }
+# the frameworks collected with all 40 seeds (a framework's seed ranges joined)
 collected() {
-    local folder
-    for folder in "$results"/eval-suite/actors/*/; do
-        basename "$folder"
-    done
+    $py -m mjxgrasp.train.parts status "$results" | sed -n 's/^collected: //p' | tr ' ' '\n' | grep -v '^-$' || true
 }
 case ${1:-} in
 part)
     framework=${2:-}
     [[ -n $framework ]] || usage
+    first=${3:-0}
+    count=${4:-40}
+    [[ $first =~ ^[0-9]+$ && $count =~ ^[0-9]+$ && $count -ge 1 && $((first + count)) -le 40 ]] || {
+        echo "part $framework $first $count: FIRST and COUNT must be integers in the study's seeds 0-39" >&2
+        exit 2
+    }
     part=runs/$name-parts/$framework
+    ((first == 0 && count == 40)) || part=$(printf '%s.seeds-%03d-%03d' "$part" "$first" $((first + count - 1)))
     resume=()
     [[ -f $part/checkpoint.npz ]] && resume=(--resume)
-    $py train.py --frameworks "$framework" --seeds 40 --config "$config" --out "$part" "${resume[@]}"
+    $py train.py --frameworks "$framework" --seeds "$count" --first-seed "$first" --config "$config" \
+        --out "$part" "${resume[@]}"
     $py -m mjxgrasp.train.parts collect "$part" "$results"
     ;;
 eval-part)
-    [[ -n ${2:-} && -d $results/eval-suite/actors/${2:-} ]] || {
-        echo "eval-part needs a collected framework; collected: $(collected | tr '\n' ' ')" >&2
+    [[ -n ${2:-} ]] && collected | grep -qx -- "$2" || {
+        echo "eval-part needs a framework collected with all 40 seeds; collected: $(collected | tr '\n' ' ')" >&2
+        $py -m mjxgrasp.train.parts status "$results" >&2
         exit 2
     }
     eval_part "$2"

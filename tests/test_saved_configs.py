@@ -150,28 +150,38 @@ def test_every_config_file_loads(name):
 
 @pytest.mark.parametrize("study", ["study-40"])
 def test_a_study_in_parts_is_committed_whole_for_each_collected_part(study):
-    """Each framework whose actors are committed has the rest of its collected part beside them
-    (run record, 40 gzipped logs, TensorBoard scalars), trained to the end with the same settings
-    as the others: what `parts status` and study40.sh eval read on a fresh checkout (the records
-    were once left out by a .gitignore pattern)."""
+    """Each framework whose actors are committed has the rest of its collected parts beside them
+    (a run record per part, a gzipped log per seed, TensorBoard scalars), trained to the end with
+    the same settings as the others, and its actors are exactly its parts' seeds: what `parts
+    status` and study40.sh eval read on a fresh checkout (the records were once left out by a
+    .gitignore pattern). A framework is whole at 40 seeds or, between sessions, one of its seed
+    ranges short."""
     root = os.path.join(RESULTS, study)
     actors = os.path.join(root, "eval-suite", "actors")
     frameworks = sorted(f for f in os.listdir(actors) if os.path.isdir(os.path.join(actors, f)))
     assert frameworks
-    collected = parts.status(root)
-    assert sorted(collected["collected"]) == frameworks
+    found = parts.status(root)
+    assert sorted(found["collected"] + found["other_seeds"]) == frameworks
+    held = parts.collected_seeds(root)
+    records = parts._part_records(root)
     settings = set()
     for framework in frameworks:
-        with open(os.path.join(root, "training", "runs", f"{framework}.json")) as handle:
-            record = json.load(handle)
-        config = config_from_saved(record["config"])
-        assert config.fingerprint() == record["fingerprint"]
-        assert record["iterations_done"] == config.train_config().num_iters
-        assert config.frameworks == (framework,) and config.seeds == 40
+        seeds = held[framework]
+        models = sorted(os.listdir(os.path.join(actors, framework)))
+        assert models == [f"seed_{s:03d}.npz" for s in seeds]
         logs = os.listdir(os.path.join(root, "training", "logs", framework))
-        assert sorted(logs) == [f"seed_{s:03d}.csv.gz" for s in range(40)]
-        assert os.listdir(os.path.join(root, "training", "tensorboard", framework))
-        fingerprinted = config.fingerprinted()
-        fingerprinted.pop("frameworks")
-        settings.add(json.dumps(fingerprinted, sort_keys=True))
+        assert sorted(logs) == [f"seed_{s:03d}.csv.gz" for s in seeds]
+        if framework in found["other_seeds"]:
+            assert set(seeds) < set(range(40))
+        for name, record in records[framework].items():
+            config = config_from_saved(record["config"])
+            assert name == parts.record_name(framework, config)
+            assert config.fingerprint() == record["fingerprint"]
+            assert record["iterations_done"] == config.train_config().num_iters
+            assert config.frameworks == (framework,)
+            assert os.listdir(os.path.join(root, "training", "tensorboard", name))
+            fingerprinted = config.fingerprinted()
+            for key in ("frameworks", "seeds", "first_seed"):
+                fingerprinted.pop(key)
+            settings.add(json.dumps(fingerprinted, sort_keys=True))
     assert len(settings) == 1

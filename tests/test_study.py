@@ -668,3 +668,57 @@ def test_a_finished_part_is_collected_into_the_results_folder(tmp_path, capsys):
     assert png.read_bytes().startswith(b"\x89PNG")
     assert parts.main(["collect", str(tmp_path / "nothing"), str(results)]) == 2
     assert "no config.json" in capsys.readouterr().err
+
+
+def test_a_framework_is_collected_from_seed_ranges_trained_apart(tmp_path, capsys):
+    """A framework's seeds in two runs (train.py --first-seed): the first range alone is not
+    the whole framework (`status` names the seeds held); the second completes it, beside the
+    first's actors, logs and TensorBoard scalars (each range its own record); a range that
+    overlaps one collected is refused before anything is written, naming both ranges."""
+    from mjxgrasp.evaluate import export
+    from mjxgrasp.train import parts
+
+    results = tmp_path / "results"
+    first = dataclasses.replace(TINY, seeds=1)
+    later = dataclasses.replace(TINY, first_seed=1, seeds=1)
+    for name, config in (("first", first), ("later", later)):
+        run_study(config, str(tmp_path / name), progress=False, engines=ENGINES)
+        if name == "first":
+            parts.collect(str(tmp_path / name), str(results))
+            assert parts.status(str(results), "epsdelta-none", seeds=2)["other_seeds"] == [
+                "epsdelta-none"
+            ]
+            argv = ["status", str(results), "--frameworks", "epsdelta-none", "--seeds", "2"]
+            assert parts.main([*argv, "--complete"]) == 1
+            assert "other_seeds: epsdelta-none (seeds 0)" in capsys.readouterr().out
+    assert parts.main(["collect", str(tmp_path / "later"), str(results)]) == 0
+    assert "(seeds 1-1, 2 iterations)" in capsys.readouterr().out
+    assert parts.status(str(results), "epsdelta-none", seeds=2)["collected"] == ["epsdelta-none"]
+    seeds, params = export.load_exported_actors(results / "eval-suite" / "actors")["epsdelta-none"]
+    np.testing.assert_array_equal(seeds, [0, 1])
+    for m, name in enumerate(("first", "later")):
+        trained = export.load_run_actors(tmp_path / name)["epsdelta-none"][1]
+        for a, b in zip(_leaves(trained), _leaves(params), strict=True):
+            np.testing.assert_array_equal(a[0], b[m])
+    training = results / "training"
+    assert sorted(os.listdir(training / "runs")) == [
+        "epsdelta-none.json",
+        "epsdelta-none.seeds-001-001.json",
+    ]
+    assert sorted(os.listdir(training / "logs" / "epsdelta-none")) == [
+        "seed_000.csv.gz",
+        "seed_001.csv.gz",
+    ]
+    for board in ("epsdelta-none", "epsdelta-none.seeds-001-001"):
+        assert os.listdir(training / "tensorboard" / board)
+    # collecting a range again replaces it, beside the other
+    parts.collect(str(tmp_path / "later"), str(results))
+    assert parts.collected_seeds(str(results)) == {"epsdelta-none": [0, 1]}
+    overlapping = Study(TINY, str(tmp_path / "overlapping"), engines=ENGINES)
+    overlapping.write_config()
+    before = sorted(p.relative_to(results) for p in results.rglob("*"))
+    with pytest.raises(
+        ValueError, match=r"seeds 0-1, which overlap seeds 1-1 .* as .epsdelta-none.seeds-001-001."
+    ):
+        parts.collect(str(tmp_path / "overlapping"), str(results))
+    assert sorted(p.relative_to(results) for p in results.rglob("*")) == before

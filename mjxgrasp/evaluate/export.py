@@ -17,6 +17,7 @@ import os
 import re
 import tempfile
 import warnings
+from collections.abc import Iterable
 
 import jax
 import jax.numpy as jnp
@@ -267,6 +268,7 @@ def export_actors(
     actors: dict[str, tuple[np.ndarray, Params]],
     out_dir: str | os.PathLike,
     metadata: dict | None = None,
+    keep_seeds: dict[str, Iterable[int]] | None = None,
 ) -> list[str]:
     """Write one `out_dir/<framework>/seed_NNN.npz` per model; returns the written paths.
 
@@ -275,7 +277,9 @@ def export_actors(
     seed, the action rule, the observation and action layouts, and the keys of `metadata` (e.g.
     `run_metadata(run)`). A copy of numpy_actor.py goes to `out_dir` too (the last path
     returned), so the folder is all a numpy-only controller needs. Every file is written
-    atomically. Refuses (ValueError) to mix with other seed files already in a framework folder.
+    atomically. Refuses (ValueError) to mix with other seed files already in a framework folder,
+    except those of `keep_seeds[framework]` (a study collected in seed ranges, each trained
+    apart: mjxgrasp.train.parts).
     """
     out_dir = os.fspath(out_dir)
     metadata = dict(metadata or {})
@@ -311,7 +315,8 @@ def export_actors(
     for framework, (seeds, layers) in checked.items():
         folder = os.path.join(out_dir, framework)
         os.makedirs(folder, exist_ok=True)
-        names = {f"seed_{int(s):03d}.npz" for s in seeds}
+        kept = (keep_seeds or {}).get(framework, ())
+        names = {f"seed_{int(s):03d}.npz" for s in [*seeds, *kept]}
         stale = sorted(n for n in os.listdir(folder) if _SEED_FILE.fullmatch(n) and n not in names)
         if stale:
             raise ValueError(

@@ -1,15 +1,19 @@
-"""A study trained in parts: one run per framework (train.py --frameworks X), each collected into
-one results folder when it finishes.
+"""A study trained in parts: one run per framework (train.py --frameworks X), or per framework and
+seed range (--first-seed S --seeds N), each collected into one results folder when it finishes.
 
 A model's training depends only on its framework and seed, so the parts hold the same models as
-one run of the whole study (bit for bit at the same seeds: tests/test_study.py). A part's
+one run of the whole study: bit for bit for a framework's whole seed range, to float rounding for
+a seed range trained apart (a batch of another size rounds differently: tests/test_study.py). A
+part's
 checkpoint (hundreds of MB with its replay buffers) stays on the machine that trained it; what
 `collect` keeps is what the study's evaluation and report need, small enough to commit:
 
     RESULTS/eval-suite/actors/<framework>/seed_NNN.npz  the exported actors (eval.py --actors)
     RESULTS/training/logs/<framework>/seed_NNN.csv.gz   episode logs (evaluate.plots.training_curves)
-    RESULTS/training/tensorboard/<framework>/           the run's TensorBoard scalars
-    RESULTS/training/runs/<framework>.json              the run's config.json and iterations done
+    RESULTS/training/tensorboard/<part>/                the run's TensorBoard scalars
+    RESULTS/training/runs/<part>.json                   the run's config.json and iterations done
+
+where <part> is the framework for a run from seed 0, <framework>.seeds-SSS-EEE for a later range.
 
 Command line::
 
@@ -50,33 +54,85 @@ def _write_file(path: str, data: bytes) -> None:
     export.atomic_write(path, lambda stream: stream.write(data))
 
 
-def _part_records(results_dir: str) -> dict[str, dict[str, Any]]:
-    """framework -> its collected run's record (RESULTS/training/runs/<framework>.json)."""
+def record_name(framework: str, config: StudyConfig) -> str:
+    """The name a part's framework is recorded under: `<framework>` for a run from seed 0,
+    `<framework>.seeds-SSS-EEE` for a later seed range trained apart (a framework's 40 models in
+    two runs of 20 fit a session each, where one of 40 does not)."""
+    if config.first_seed == 0:
+        return framework
+    last = config.first_seed + config.seeds - 1
+    return f"{framework}.seeds-{config.first_seed:03d}-{last:03d}"
+
+
+def _seed_range(config: StudyConfig) -> range:
+    return range(config.first_seed, config.first_seed + config.seeds)
+
+
+def _describe(seeds: range) -> str:
+    return f"seeds {seeds.start}-{seeds.stop - 1}"
+
+
+def _part_records(results_dir: str) -> dict[str, dict[str, dict[str, Any]]]:
+    """framework -> {record name: its collected run's record} (RESULTS/training/runs/*.json)."""
     folder = os.path.join(results_dir, TRAINING, "runs")
-    records = {}
+    records: dict[str, dict[str, dict[str, Any]]] = {}
     for name in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
         if name.endswith(".json"):
             with open(os.path.join(folder, name)) as handle:
-                records[name.removesuffix(".json")] = json.load(handle)
+                record = json.load(handle)
+            stem = name.removesuffix(".json")
+            records.setdefault(stem.split(".")[0], {})[stem] = record
     return records
 
 
 def _settings_apart_from_frameworks(config: StudyConfig) -> dict[str, Any]:
+    """What every part of one study shares: all but its frameworks and its seed range."""
     settings = config.fingerprinted()
-    settings.pop("frameworks")
+    for name in ("frameworks", "seeds", "first_seed"):
+        settings.pop(name, None)
     return settings
 
 
 def collect(run_dir: str, results_dir: str) -> dict[str, Any]:
     """Copy a finished part's actors, logs, TensorBoard scalars and config into `results_dir`.
 
-    Raises FileNotFoundError for a run without config.json or checkpoint, ValueError for a run
-    that has not finished (naming its progress and how to continue it) and for a part trained
-    with other settings than the parts already collected (naming a setting that differs; only
-    the frameworks may differ). Every file is written atomically; collecting a part again
-    replaces its files. Returns {"frameworks", "seeds", "iterations", "files"}.
+    A part is one run of some frameworks over a seed range; a framework may be collected from
+    several runs of disjoint seed ranges (train.py --first-seed), which `status` joins.
+    Raises FileNotFoundError for a run without config.json or checkpoint, ValueError for a part
+    trained with other settings than the parts already collected (naming a setting that
+    differs; only the frameworks and seed ranges may differ), for a seed range overlapping one
+    already collected for the same framework, and for a run that has not finished (naming its
+    progress and how to continue it). Every file is written atomically; collecting a part again
+    replaces its files. Returns {"frameworks", "seeds", "first_seed", "iterations", "files"}.
     """
     config = load_run_config(run_dir)
+    mine = _settings_apart_from_frameworks(config)
+    my_seeds = _seed_range(config)
+    others: dict[str, list[int]] = {}
+    for framework, records in _part_records(results_dir).items():
+        for name, record in records.items():
+            other = config_from_saved(record["config"])
+            mine_too = framework in config.frameworks
+            if mine_too and name == record_name(framework, config):
+                continue
+            difference = first_difference(_settings_apart_from_frameworks(other), mine)
+            if difference:
+                where, theirs, ours = difference
+                raise ValueError(
+                    f"{run_dir} was trained with other settings than the part {name!r} already "
+                    f"in {results_dir}: {where} ({theirs!r} vs {ours!r}); collect it into "
+                    "another results folder"
+                )
+            if not mine_too:
+                continue
+            their_seeds = _seed_range(other)
+            if set(their_seeds) & set(my_seeds):
+                raise ValueError(
+                    f"{run_dir} trained {framework} {_describe(my_seeds)}, which overlap "
+                    f"{_describe(their_seeds)} already collected in {results_dir} as {name!r}; "
+                    "a framework's parts must hold disjoint seed ranges"
+                )
+            others.setdefault(framework, []).extend(their_seeds)
     checkpoint = os.path.join(run_dir, CHECKPOINT)
     if not os.path.isfile(checkpoint):
         raise FileNotFoundError(f"{run_dir} has no {CHECKPOINT}: it has not trained yet")
@@ -87,68 +143,82 @@ def collect(run_dir: str, results_dir: str) -> dict[str, Any]:
             f"{run_dir} has not finished: {done} of {total} iterations; continue it with "
             f"`python train.py --out {run_dir} --resume`, then collect it"
         )
-    mine = _settings_apart_from_frameworks(config)
-    for framework, record in _part_records(results_dir).items():
-        if framework in config.frameworks:
-            continue
-        other = config_from_saved(record["config"])
-        difference = first_difference(_settings_apart_from_frameworks(other), mine)
-        if difference:
-            where, theirs, ours = difference
-            raise ValueError(
-                f"{run_dir} was trained with other settings than the part {framework!r} already "
-                f"in {results_dir}: {where} ({theirs!r} vs {ours!r}); collect it into another "
-                "results folder"
-            )
     files = export.export_actors(
         export.load_run_actors(run_dir),
         os.path.join(results_dir, ACTORS),
         export.run_metadata(run_dir),
+        keep_seeds=others,
     )
     training = os.path.join(results_dir, TRAINING)
     with open(os.path.join(run_dir, "config.json")) as handle:
         saved = json.load(handle)
     for framework in config.frameworks:
+        name = record_name(framework, config)
         logs = os.path.join(run_dir, "logs", framework)
-        for name in sorted(os.listdir(logs)):
-            if _LOG_FILE.fullmatch(name):
-                with open(os.path.join(logs, name), "rb") as handle:
+        for log_name in sorted(os.listdir(logs)):
+            if _LOG_FILE.fullmatch(log_name):
+                with open(os.path.join(logs, log_name), "rb") as handle:
                     # mtime 0: the same log gives the same bytes (no churn in version control)
                     data = gzip.compress(handle.read(), mtime=0)
-                target = os.path.join(training, "logs", framework, name + ".gz")
+                target = os.path.join(training, "logs", framework, log_name + ".gz")
                 _write_file(target, data)
                 files.append(target)
         board = os.path.join(run_dir, "tensorboard", framework)
         if os.path.isdir(board):
-            target = os.path.join(training, "tensorboard", framework)
+            target = os.path.join(training, "tensorboard", name)
             shutil.rmtree(target, ignore_errors=True)
             shutil.copytree(board, target)
             files.append(target)
         record = {**saved, "iterations_done": done, "source_run": os.path.abspath(run_dir)}
-        target = os.path.join(training, "runs", f"{framework}.json")
+        target = os.path.join(training, "runs", f"{name}.json")
         _write_file(target, (json.dumps(record, indent=2) + "\n").encode())
         files.append(target)
     return {
         "frameworks": list(config.frameworks),
         "seeds": config.seeds,
+        "first_seed": config.first_seed,
         "iterations": done,
         "files": files,
     }
 
 
+def collected_seeds(results_dir: str) -> dict[str, list[int]]:
+    """framework -> the seeds its collected parts hold, sorted."""
+    return {
+        framework: sorted(
+            seed
+            for record in records.values()
+            for seed in _seed_range(config_from_saved(record["config"]))
+        )
+        for framework, records in _part_records(results_dir).items()
+    }
+
+
 def status(results_dir: str, frameworks: str = "all", seeds: int = 40) -> dict[str, list[str]]:
-    """Which of `frameworks` have a collected part of `seeds` models in `results_dir`:
-    {"collected": [...], "missing": [...], "other_seeds": [...]}."""
-    records = _part_records(results_dir)
+    """Which of `frameworks` have collected parts holding exactly seeds 0 .. `seeds` - 1 in
+    `results_dir`: {"collected": [...], "missing": [...], "other_seeds": [...]} (other_seeds:
+    some parts, but not that range, e.g. one of two seed ranges)."""
+    held = collected_seeds(results_dir)
     out: dict[str, list[str]] = {"collected": [], "missing": [], "other_seeds": []}
     for framework in parse_frameworks(frameworks):
-        if framework not in records:
+        if framework not in held:
             out["missing"].append(framework)
-        elif config_from_saved(records[framework]["config"]).seeds != seeds:
+        elif held[framework] != list(range(seeds)):
             out["other_seeds"].append(framework)
         else:
             out["collected"].append(framework)
     return out
+
+
+def _seed_list(seeds: list[int]) -> str:
+    """[0, 1, 2, 5] -> 'seeds 0-2,5'."""
+    runs: list[list[int]] = []
+    for seed in seeds:
+        if runs and seed == runs[-1][1] + 1:
+            runs[-1][1] = seed
+        else:
+            runs.append([seed, seed])
+    return "seeds " + ",".join(f"{a}-{b}" if a != b else f"{a}" for a, b in runs)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -176,9 +246,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "collect":
             summary = collect(args.run_dir, args.results_dir)
+            first, count = summary["first_seed"], summary["seeds"]
             print(
-                f"collected {', '.join(summary['frameworks'])} ({summary['seeds']} seeds, "
-                f"{summary['iterations']} iterations) into {args.results_dir}"
+                f"collected {', '.join(summary['frameworks'])} (seeds {first}-"
+                f"{first + count - 1}, {summary['iterations']} iterations) into "
+                f"{args.results_dir}"
             )
         elif args.command == "curves":
             from mjxgrasp.evaluate.plots import plot_training_curves
@@ -187,7 +259,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"wrote {path}")
         else:
             found = status(args.results_dir, args.frameworks, args.seeds)
+            held = collected_seeds(args.results_dir)
             for key, names in found.items():
+                if key == "other_seeds":
+                    names = [f"{n} ({_seed_list(held[n])})" for n in names]
                 print(f"{key}: {' '.join(names) if names else '-'}")
             if args.complete and (found["missing"] or found["other_seeds"]):
                 print(
