@@ -609,95 +609,63 @@ def test_bad_config_values_name_the_key_the_value_and_what_is_valid(
     assert message in capsys.readouterr().err
 
 
-def test_a_finished_part_is_collected_into_the_results_folder(tmp_path, capsys):
-    """mjxgrasp.train.parts: an unfinished run is refused with its progress; a finished one
-    leaves actors that evaluate as the run's, gzipped logs that give the run's training curves,
-    the same bytes when collected again; a part with other settings is refused by name."""
+def test_finished_parts_are_collected_into_the_results_folder(tmp_path, capsys):
+    """mjxgrasp.train.parts, on a framework trained in two seed ranges (train.py --first-seed):
+    an unfinished run is refused with its progress; a finished one leaves actors that evaluate
+    as the run's, gzipped logs that give the run's training curves, the same bytes when
+    collected again. The first range alone is not the whole framework (`status` names the seeds
+    held); the second completes it beside the first's files (each range its own record and
+    TensorBoard scalars). A range overlapping one collected, or a part with other settings, is
+    refused by name before anything is written."""
     from mjxgrasp.evaluate import export
     from mjxgrasp.evaluate.plots import training_curves
     from mjxgrasp.train import parts
 
-    run, results = tmp_path / "run", tmp_path / "results"
-    study = Study(TINY, str(run), engines=ENGINES)
+    results = tmp_path / "results"
+    first_run, later_run = tmp_path / "first", tmp_path / "later"
+    first = dataclasses.replace(TINY, seeds=1)
+    study = Study(first, str(first_run), engines=ENGINES)
     study.write_config()
     states, logs = study.chunk_fn(1)(study.init_states())
     study.logs.write(logs, 0)
     study.save(states, 1)
     with pytest.raises(ValueError, match="1 of 2 iterations"):
-        parts.collect(str(run), str(results))
-    run_study(TINY, str(run), resume=True, progress=False, engines=ENGINES)
-    summary = parts.collect(str(run), str(results))
+        parts.collect(str(first_run), str(results))
+    run_study(first, str(first_run), resume=True, progress=False, engines=ENGINES)
+    summary = parts.collect(str(first_run), str(results))
     assert (summary["frameworks"], summary["seeds"], summary["iterations"]) == (
         ["epsdelta-none"],
-        2,
+        1,
         2,
     )
-    trained = export.load_run_actors(run)["epsdelta-none"]
-    seeds, params = export.load_exported_actors(results / "eval-suite" / "actors")["epsdelta-none"]
-    np.testing.assert_array_equal(seeds, [0, 1])
-    for a, b in zip(_leaves(trained[1]), _leaves(params), strict=True):
-        np.testing.assert_array_equal(a, b)
-    from_run, from_results = training_curves(run), training_curves(results / "training")
+    from_run, from_results = training_curves(first_run), training_curves(results / "training")
     assert list(from_results) == ["epsdelta-none"]
     for name, values in from_run["epsdelta-none"].items():
         np.testing.assert_array_equal(values, from_results["epsdelta-none"][name])
     log = results / "training" / "logs" / "epsdelta-none" / "seed_000.csv.gz"
     before = log.read_bytes()
-    parts.collect(str(run), str(results))
+    parts.collect(str(first_run), str(results))
     assert log.read_bytes() == before
     assert parts.status(str(results), "epsdelta-none,epsdelta-binary", seeds=2) == {
-        "collected": ["epsdelta-none"],
+        "collected": [],
         "missing": ["epsdelta-binary"],
-        "other_seeds": [],
+        "other_seeds": ["epsdelta-none"],
     }
-    record = json.loads((results / "training" / "runs" / "epsdelta-none.json").read_text())
-    record["config"]["steps"] = 999
-    (results / "training" / "runs" / "epsdelta-binary.json").write_text(json.dumps(record))
-    with pytest.raises(ValueError, match="steps"):
-        parts.collect(str(run), str(results))
     argv = ["status", str(results), "--frameworks", "epsdelta-none", "--seeds", "2"]
+    assert parts.main([*argv, "--complete"]) == 1
+    assert "other_seeds: epsdelta-none (seeds 0)" in capsys.readouterr().out
+
+    later = dataclasses.replace(TINY, first_seed=1, seeds=1)
+    run_study(later, str(later_run), progress=False, engines=ENGINES)
+    assert parts.main(["collect", str(later_run), str(results)]) == 0
+    assert "(seeds 1-1, 2 iterations)" in capsys.readouterr().out
     assert parts.main(argv) == 0
     assert "collected: epsdelta-none" in capsys.readouterr().out
     assert parts.main([*argv, "--complete"]) == 0
-    argv = ["status", str(results), "--frameworks", "epsdelta-none,epsdelta-normal", "--seeds", "2"]
-    assert parts.main([*argv, "--complete"]) == 1
-    err = capsys.readouterr().err
-    assert "not complete" in err and "missing ['epsdelta-normal']" in err
-    png = tmp_path / "curves.png"
-    assert parts.main(["curves", str(results), str(png)]) == 0
-    assert png.read_bytes().startswith(b"\x89PNG")
-    assert parts.main(["collect", str(tmp_path / "nothing"), str(results)]) == 2
-    assert "no config.json" in capsys.readouterr().err
-
-
-def test_a_framework_is_collected_from_seed_ranges_trained_apart(tmp_path, capsys):
-    """A framework's seeds in two runs (train.py --first-seed): the first range alone is not
-    the whole framework (`status` names the seeds held); the second completes it, beside the
-    first's actors, logs and TensorBoard scalars (each range its own record); a range that
-    overlaps one collected is refused before anything is written, naming both ranges."""
-    from mjxgrasp.evaluate import export
-    from mjxgrasp.train import parts
-
-    results = tmp_path / "results"
-    first = dataclasses.replace(TINY, seeds=1)
-    later = dataclasses.replace(TINY, first_seed=1, seeds=1)
-    for name, config in (("first", first), ("later", later)):
-        run_study(config, str(tmp_path / name), progress=False, engines=ENGINES)
-        if name == "first":
-            parts.collect(str(tmp_path / name), str(results))
-            assert parts.status(str(results), "epsdelta-none", seeds=2)["other_seeds"] == [
-                "epsdelta-none"
-            ]
-            argv = ["status", str(results), "--frameworks", "epsdelta-none", "--seeds", "2"]
-            assert parts.main([*argv, "--complete"]) == 1
-            assert "other_seeds: epsdelta-none (seeds 0)" in capsys.readouterr().out
-    assert parts.main(["collect", str(tmp_path / "later"), str(results)]) == 0
-    assert "(seeds 1-1, 2 iterations)" in capsys.readouterr().out
-    assert parts.status(str(results), "epsdelta-none", seeds=2)["collected"] == ["epsdelta-none"]
     seeds, params = export.load_exported_actors(results / "eval-suite" / "actors")["epsdelta-none"]
     np.testing.assert_array_equal(seeds, [0, 1])
-    for m, name in enumerate(("first", "later")):
-        trained = export.load_run_actors(tmp_path / name)["epsdelta-none"][1]
+    for m, run in enumerate((first_run, later_run)):
+        trained = export.load_run_actors(run)["epsdelta-none"][1]
         for a, b in zip(_leaves(trained), _leaves(params), strict=True):
             np.testing.assert_array_equal(a[0], b[m])
     training = results / "training"
@@ -712,13 +680,28 @@ def test_a_framework_is_collected_from_seed_ranges_trained_apart(tmp_path, capsy
     for board in ("epsdelta-none", "epsdelta-none.seeds-001-001"):
         assert os.listdir(training / "tensorboard" / board)
     # collecting a range again replaces it, beside the other
-    parts.collect(str(tmp_path / "later"), str(results))
+    parts.collect(str(later_run), str(results))
     assert parts.collected_seeds(str(results)) == {"epsdelta-none": [0, 1]}
+
     overlapping = Study(TINY, str(tmp_path / "overlapping"), engines=ENGINES)
     overlapping.write_config()
-    before = sorted(p.relative_to(results) for p in results.rglob("*"))
+    files = sorted(p.relative_to(results) for p in results.rglob("*"))
     with pytest.raises(
         ValueError, match=r"seeds 0-1, which overlap seeds 1-1 .* as .epsdelta-none.seeds-001-001."
     ):
         parts.collect(str(tmp_path / "overlapping"), str(results))
-    assert sorted(p.relative_to(results) for p in results.rglob("*")) == before
+    assert sorted(p.relative_to(results) for p in results.rglob("*")) == files
+    record = json.loads((training / "runs" / "epsdelta-none.json").read_text())
+    record["config"]["steps"] = 999
+    (training / "runs" / "epsdelta-binary.json").write_text(json.dumps(record))
+    with pytest.raises(ValueError, match="steps"):
+        parts.collect(str(later_run), str(results))
+    argv = ["status", str(results), "--frameworks", "epsdelta-none,epsdelta-normal", "--seeds", "2"]
+    assert parts.main([*argv, "--complete"]) == 1
+    err = capsys.readouterr().err
+    assert "not complete" in err and "missing ['epsdelta-normal']" in err
+    png = tmp_path / "curves.png"
+    assert parts.main(["curves", str(results), str(png)]) == 0
+    assert png.read_bytes().startswith(b"\x89PNG")
+    assert parts.main(["collect", str(tmp_path / "nothing"), str(results)]) == 2
+    assert "no config.json" in capsys.readouterr().err
