@@ -3,10 +3,9 @@ seed range (--first-seed S --seeds N), each collected into one results folder wh
 
 A model's training depends only on its framework and seed, so the parts hold the same models as
 one run of the whole study: bit for bit for a framework's whole seed range, to float rounding for
-a seed range trained apart (a batch of another size rounds differently: tests/test_study.py). A
-part's
-checkpoint (hundreds of MB with its replay buffers) stays on the machine that trained it; what
-`collect` keeps is what the study's evaluation and report need, small enough to commit:
+a seed range trained apart (a batch of another size rounds differently: tests/test_study.py).
+A part's checkpoint (hundreds of MB with its replay buffers) stays on the machine that trained
+it; what `collect` keeps is what the study's evaluation and report need, small enough to commit:
 
     RESULTS/eval-suite/actors/<framework>/seed_NNN.npz  the exported actors (eval.py --actors)
     RESULTS/training/logs/<framework>/seed_NNN.csv.gz   episode logs (evaluate.plots.training_curves)
