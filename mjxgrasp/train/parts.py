@@ -247,9 +247,9 @@ def main(argv: list[str] | None = None) -> int:
             summary = collect(args.run_dir, args.results_dir)
             first, count = summary["first_seed"], summary["seeds"]
             print(
-                f"collected {', '.join(summary['frameworks'])} (seeds {first}-"
-                f"{first + count - 1}, {summary['iterations']} iterations) into "
-                f"{args.results_dir}"
+                f"collected {', '.join(summary['frameworks'])} "
+                f"({_describe(range(first, first + count))}, {summary['iterations']} "
+                f"iterations) into {args.results_dir}"
             )
         elif args.command == "curves":
             from mjxgrasp.evaluate.plots import plot_training_curves
