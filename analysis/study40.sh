@@ -22,7 +22,9 @@
 # they are collected (eval-part: results/NAME/eval-parts/{suite,paper}/FRAMEWORK, cases.csv
 # gzipped) and merged by eval (python -m mjxgrasp.evaluate.merge: the rows and figures of one
 # evaluation of every framework, tests/test_eval.py); eval evaluates any part not yet done, and
-# refuses to draw the fresh suite before every part is collected (PARTIAL=1 overrides). It also
+# refuses to draw the fresh suite before every part is collected (PARTIAL=1 overrides). The fresh
+# suite is evaluated a framework at a time too (results/NAME/eval-parts/fresh-SEED/FRAMEWORK), so a
+# stop loses one framework's evaluation at most: rerun eval with the same FRESH_SEED. It also
 # runs the 4- and 8-seed studies' models on the three suites (results/earlier-studies; for
 # NAME=study-40 only).
 set -euo pipefail
@@ -38,15 +40,20 @@ usage() {
     echo "usage: bash analysis/study40.sh part FRAMEWORK [FIRST COUNT] | eval-part FRAMEWORK | status | train | eval" >&2
     exit 2
 }
-# a collected part on the project's suite and the thesis's cases, unless already done
+# a collected part on the given suites (default: the project's suite and the thesis's cases;
+# fresh-SEED: the suite drawn from SEED), each unless already done
 eval_part() {
-    local framework=$1 suite cases out
-    for suite in suite paper; do
+    local framework=$1 suite cases out suites=("${@:2}")
+    ((${#suites[@]})) || suites=(suite paper)
+    for suite in "${suites[@]}"; do
         out=$results/eval-parts/$suite/$framework
         [[ -f $out/summary.json && -f $out/cases.csv.gz ]] && continue
-        cases=configs/test_suite.csv
-        [[ $suite == paper ]] && cases=$paper
-        $py eval.py --actors "$results/eval-suite/actors" --frameworks "$framework" --cases "$cases" \
+        case $suite in
+        suite) cases=(--cases configs/test_suite.csv) ;;
+        paper) cases=(--cases "$paper") ;;
+        fresh-*) cases=(--suite-seed "${suite#fresh-}") ;;
+        esac
+        $py eval.py --actors "$results/eval-suite/actors" --frameworks "$framework" "${cases[@]}" \
             --out "$out" --no-plots --force --no-progress
         gzip -n -f "$out/cases.csv"
     done
@@ -106,19 +113,28 @@ eval)
             echo "collect every part first (bash analysis/study40.sh part FRAMEWORK), or PARTIAL=1" >&2
             exit 2
         }
+        # the fresh suite too, a framework at a time: a stop keeps the frameworks done (rerun to
+        # go on), and one fresh suite only, so no seed is drawn until one gives a wanted result
+        fresh=fresh-$FRESH_SEED
+        for done in "$results"/eval-parts/fresh-*; do
+            [[ ${done##*/} == "$fresh" ]] || {
+                echo "$done holds another fresh suite: go on with FRESH_SEED=${done##*/fresh-}" >&2
+                exit 2
+            }
+        done
         frameworks=($(collected))
         for framework in "${frameworks[@]}"; do
-            eval_part "$framework"
+            eval_part "$framework" suite paper "$fresh"
         done
-        for suite in suite paper; do
-            $py -m mjxgrasp.evaluate.merge "$results/eval-$suite" \
+        for suite in suite paper "$fresh"; do
+            $py -m mjxgrasp.evaluate.merge "$results/eval-${suite%%-*}" \
                 "${frameworks[@]/#/$results/eval-parts/$suite/}" --force
         done
     else
         $py eval.py "${models[@]}" --out "$results/eval-suite" "${export[@]}" --force --no-progress
         $py eval.py "${models[@]}" --cases "$paper" --out "$results/eval-paper" --force --no-progress
+        $py eval.py "${models[@]}" --suite-seed "$FRESH_SEED" --out "$results/eval-fresh" --force --no-progress
     fi
-    $py eval.py "${models[@]}" --suite-seed "$FRESH_SEED" --out "$results/eval-fresh" --force --no-progress
     if $in_parts; then
         $py -m mjxgrasp.train.parts curves "$results" "$results/eval-suite/training_curves.png"
     fi
