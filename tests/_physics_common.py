@@ -37,15 +37,31 @@ def grasp_outcomes(backend: str, seed: int = 1, opened: bool = True, config=None
     }
 
 
+_ROLLOUTS: dict[tuple[int, int], tuple] = {}
+
+
+def rollout(ph, nsub: int):
+    """jit of (objects, wrist, ctrl, n) -> the state after `ph.init` and n steps of `ctrl`
+    (`nsub` substeps each). The step count is traced, so every length is one program per physics
+    and `nsub`: the MJX tests compile it once for the wrist motion and the separate calls."""
+    key = (id(ph), nsub)
+    if key not in _ROLLOUTS:
+
+        def run(obj, wrist, ctrl, n):
+            st = ph.init(obj, wrist)
+            return jax.lax.fori_loop(0, n, lambda _, s: ph.step(s, ctrl, nsub), st)
+
+        _ROLLOUTS[key] = (ph, jax.jit(run))  # ph kept, so its id is not reused
+    return _ROLLOUTS[key][1]
+
+
 def wrist_motion(ph) -> np.ndarray:
     """1 s contact-free wrist move (hand high above the objects): final TCP error (B,)."""
     obj = sample_objects(jax.random.PRNGKey(3), ph.types)
     start = jnp.tile(jnp.array([0.0, -0.2, 0.45, -np.pi / 2, 0.0, 0.0]), (ph.batch_size, 1))
     target = start + jnp.array([0.05, 0.03, -0.04, 0.1, -0.05, 0.08])
-    st = ph.init(obj, start)
     u = jnp.concatenate([target, jnp.zeros((ph.batch_size, 3))], -1)
-    nsub = int(round(0.02 / ph.dt))
-    st = jax.jit(lambda s: jax.lax.fori_loop(0, 50, lambda _, x: ph.step(x, u, nsub), s))(st)
+    st = rollout(ph, int(round(0.02 / ph.dt)))(obj, start, u, 50)
     ro = ph.sense(st)
     assert not np.asarray(ro.in_contact).any()
     return np.asarray(ro.wrist_pose), np.asarray(target)
@@ -62,15 +78,13 @@ def vmap_matches_separate(ph, nsub: int = 2, nctrl: int = 3) -> tuple[list, list
     starts = [backed_off(g, 0.03 + 0.02 * i) for i, g in enumerate(goals)]
     ctrls = [jnp.concatenate([g, jnp.full((b, 3), 0.4 + 0.3 * i)], -1) for i, g in enumerate(goals)]
 
-    def run(o, w, u):
-        st = ph.init(o, w)
-        return jax.lax.fori_loop(0, nctrl, lambda _, s: ph.step(s, u, nsub), st)
-
+    run = rollout(ph, nsub)
     sep = [
-        jax.tree.leaves(jax.jit(run)(o, w, u)) for o, w, u in zip(objs, starts, ctrls, strict=True)
+        jax.tree.leaves(run(o, w, u, nctrl)) for o, w, u in zip(objs, starts, ctrls, strict=True)
     ]
     stack = lambda *xs: jax.tree.map(lambda *a: jnp.stack(a), *xs)  # noqa: E731
-    out = jax.jit(jax.vmap(run))(stack(*objs), stack(*starts), stack(*ctrls))
+    vmapped = jax.jit(jax.vmap(run, in_axes=(0, 0, 0, None)))
+    out = vmapped(stack(*objs), stack(*starts), stack(*ctrls), nctrl)
     vm = [[np.asarray(x[i]) for x in jax.tree.leaves(out)] for i in range(2)]
     return vm, [[np.asarray(x) for x in s] for s in sep]
 
