@@ -261,8 +261,8 @@ def headline(results: str, base: str) -> str:
 
 @functools.cache
 def _rows(folder: str) -> tuple[dict[str, str], ...]:
-    """The rows of an eval.py cases.csv (read once per folder)."""
-    with open(os.path.join(folder, "cases.csv"), newline="") as handle:
+    """The rows of an eval.py cases.csv or cases.csv.gz (read once per folder)."""
+    with report.open_cases(report.cases_file(folder)) as handle:
         return tuple(csv.DictReader(handle))
 
 

@@ -129,6 +129,7 @@ eval)
         for suite in suite paper "$fresh"; do
             $py -m mjxgrasp.evaluate.merge "$results/eval-${suite%%-*}" \
                 "${frameworks[@]/#/$results/eval-parts/$suite/}" --force
+            gzip -n -f "$results/eval-${suite%%-*}/cases.csv"  # 280 models: 15 MB as text
         done
     else
         $py eval.py "${models[@]}" --out "$results/eval-suite" "${export[@]}" --force --no-progress

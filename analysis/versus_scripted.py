@@ -15,6 +15,7 @@ import sys
 import numpy as np
 
 from mjxgrasp.env.cases import CASE_LETTERS
+from mjxgrasp.evaluate import report
 
 
 def _true(value: str) -> bool:
@@ -22,9 +23,9 @@ def _true(value: str) -> bool:
 
 
 def main(trained_dir: str, scripted_dir: str) -> None:
-    with open(f"{scripted_dir}/cases.csv", newline="") as handle:
+    with report.open_cases(report.cases_file(scripted_dir)) as handle:
         zero = {int(r["case_index"]): _true(r["sustained_holding"]) for r in csv.DictReader(handle)}
-    with open(f"{trained_dir}/cases.csv", newline="") as handle:
+    with report.open_cases(report.cases_file(trained_dir)) as handle:
         rows = list(csv.DictReader(handle))
     for framework in dict.fromkeys(r["framework"] for r in rows):
         own = [r for r in rows if r["framework"] == framework]

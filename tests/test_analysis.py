@@ -1,7 +1,9 @@
 """Analysis scripts of docs/RESULTS.md that compute figures from committed evaluations."""
 
+import gzip
 import importlib.util
 import os
+import shutil
 
 import jax
 import numpy as np
@@ -109,10 +111,18 @@ def test_earlier_studies_table_puts_the_seed_groups_beside_the_earlier_studies(t
     _eval_folder(earlier / "cpu-study-suite", four)
     zero = _table(rng, {"scripted": np.array([0.5])}, cases=48)
     _eval_folder(earlier / "scripted-suite", zero)
+    # the study's cases gzipped, as study40.sh eval leaves a merge of 280 models
+    plain = tmp_path / "study" / "eval-suite" / "cases.csv"
+    with open(plain, "rb") as src, gzip.open(f"{plain}.gz", "wb") as dst:
+        shutil.copyfileobj(src, dst)
+    rows_plain = tables._rows(str(plain.parent))
+    plain.unlink()
+    tables._rows.cache_clear()
+    assert tables._rows(str(plain.parent)) == rows_plain
     text = tables.earlier_studies(str(tmp_path / "study"), str(earlier), sizes=(4,))
     assert "thesis's own" not in text  # no eval-paper: that suite is left out
     rows = {line.split(" | ")[0]: line.split(" | ") for line in text.splitlines() if "|" in line}
-    held = report.read_cases_csv(str(tmp_path / "study" / "eval-suite" / "cases.csv"))
+    held = report.read_cases_csv(f"{plain}.gz")
 
     def seed_means(name):
         mine = held["framework"] == name

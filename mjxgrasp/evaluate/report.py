@@ -15,7 +15,7 @@ import json
 import math
 import os
 import time
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -77,11 +77,16 @@ def case_columns(table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {c: table[c][first][order] for c in ("case_index", *CASE_COLUMNS)}
 
 
+def open_cases(path: str) -> IO[str]:
+    """A cases.csv opened as text for csv readers; a path ending .gz is read through gzip."""
+    opener = gzip.open if os.fspath(path).endswith(".gz") else open
+    return opener(path, "rt", newline="")
+
+
 def read_cases_csv(path: str) -> dict[str, np.ndarray]:
     """The cases table back from cases.csv (strings, ints and floats as written; a column of
     LATER_COLUMNS that an older file lacks reads NaN). A path ending .gz is read through gzip."""
-    opener = gzip.open if os.fspath(path).endswith(".gz") else open
-    with opener(path, "rt", newline="") as handle:
+    with open_cases(path) as handle:
         reader = csv.DictReader(handle)
         found = reader.fieldnames or []
         missing = [c for c in TABLE_COLUMNS if c not in found and c not in LATER_COLUMNS]
