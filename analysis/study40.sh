@@ -123,13 +123,16 @@ eval)
             }
         done
         frameworks=($(collected))
-        for framework in "${frameworks[@]}"; do
-            eval_part "$framework" suite paper "$fresh"
-        done
-        for suite in suite paper "$fresh"; do
-            $py -m mjxgrasp.evaluate.merge "$results/eval-${suite%%-*}" \
-                "${frameworks[@]/#/$results/eval-parts/$suite/}" --force
-            gzip -n -f "$results/eval-${suite%%-*}/cases.csv"  # 280 models: 15 MB as text
+        # the known suites merged first, then the fresh one
+        for suites in "suite paper" "$fresh"; do
+            for framework in "${frameworks[@]}"; do
+                eval_part "$framework" $suites
+            done
+            for suite in $suites; do
+                $py -m mjxgrasp.evaluate.merge "$results/eval-${suite%%-*}" \
+                    "${frameworks[@]/#/$results/eval-parts/$suite/}" --force
+                gzip -n -f "$results/eval-${suite%%-*}/cases.csv"  # 280 models: 15 MB as text
+            done
         done
     else
         $py eval.py "${models[@]}" --out "$results/eval-suite" "${export[@]}" --force --no-progress
