@@ -245,7 +245,8 @@ def build(results: str, base: str, per_case: bool = False) -> str:
 
 
 def headline(results: str, base: str) -> str:
-    """The success table on the project's suite only (README)."""
+    """The README's tables: success on the project's suite, then all objects on every
+    evaluated suite side by side."""
     run = _load(os.path.join(results, "eval-suite", "summary.json"))
     if run is None:
         raise SystemExit(f"no {results}/eval-suite/summary.json")
@@ -256,7 +257,44 @@ def headline(results: str, base: str) -> str:
         "",
         *success_table(run, [("scripted", scripted)] if scripted else []),
     ]
+    suites = list(_evaluated_suites(results))
+    if len(suites) > 1:
+        lines += ["", *suites_table(suites, base)]
     return "\n".join(lines)
+
+
+def suites_table(suites: list, base: str) -> list[str]:
+    """Success on all objects on each evaluated suite side by side (the unseen fresh suite
+    beside the known ones), the zero action's (`base`/scripted-SUFFIX) last."""
+    header = " | ".join(f"{description} (`{suffix}`)" for suffix, description, _, _ in suites)
+    lines = [
+        f"All objects, % sustained holding ± 2 SE over seeds, on each suite{_fresh_note(suites)}:",
+        "",
+        f"| framework | {header} |",
+        "| --- |" + " --- |" * len(suites),
+    ]
+    names = list(suites[0][3]["frameworks"])
+    for name in names:
+        cells = [
+            _pct(run["frameworks"][name]["success"]["all"]) if name in run["frameworks"] else "-"
+            for _, _, _, run in suites
+        ]
+        lines.append(f"| {name} | {' | '.join(cells)} |")
+    zero = [
+        _load(os.path.join(base, f"scripted-{suffix}", "summary.json")) for suffix, *_ in suites
+    ]
+    if any(zero):
+        cells = [
+            "-" if z is None else _pct(z["frameworks"]["scripted"]["success"]["all"]) for z in zero
+        ]
+        lines.append(f"| *zero action* | {' | '.join(cells)} |")
+    return lines
+
+
+def _fresh_note(suites: list) -> str:
+    """Where the fresh suite was drawn from, for the table's caption."""
+    fresh = [run["meta"]["cases"] for suffix, _, _, run in suites if suffix == "fresh"]
+    return f" (fresh: `{fresh[0]}`)" if fresh else ""
 
 
 @functools.cache

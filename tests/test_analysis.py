@@ -2,6 +2,7 @@
 
 import gzip
 import importlib.util
+import json
 import os
 import shutil
 
@@ -156,6 +157,40 @@ def test_earlier_studies_table_puts_the_seed_groups_beside_the_earlier_studies(t
     )
     assert (same, significant) == (2, 2)  # a 45-point gap: each 4-seed group finds it
     assert ordering[4] == f"{same} / {significant} |"
+
+
+def test_readme_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
+    tables = _script("results_tables")
+    rng = np.random.default_rng(9)
+    study, base = tmp_path / "study", tmp_path / "baselines"
+    held = {}
+    for suffix in ("suite", "fresh"):  # no eval-paper: that column is left out
+        rates = {"epsdelta-full": rng.uniform(0.6, 0.9, 4), "delta-full": rng.uniform(0.2, 0.4, 4)}
+        table = _table(rng, rates, cases=48)
+        _eval_folder(study / f"eval-{suffix}", table)
+        held[suffix] = {
+            name: table["sustained_holding"][table["framework"] == name].mean() for name in rates
+        }
+        zero = _table(rng, {"scripted": np.array([0.5])}, cases=48)
+        _eval_folder(base / f"scripted-{suffix}", zero)
+        held[suffix]["zero"] = zero["sustained_holding"].mean()
+    summary = study / "eval-fresh" / "summary.json"
+    with open(summary) as handle:
+        fresh = json.load(handle)
+    fresh["meta"]["cases"] = "generate_test_suite(seed=77, objects_per_type=2)"
+    with open(summary, "w") as handle:
+        json.dump(fresh, handle)
+    lines = tables.suites_table(list(tables._evaluated_suites(str(study))), str(base))
+    assert "(fresh: `generate_test_suite(seed=77, objects_per_type=2)`)" in lines[0]
+    assert "(`suite`)" in lines[2] and "(`fresh`)" in lines[2] and "(`paper`)" not in lines[2]
+    rows = {line.split(" | ")[0]: line.split(" | ")[1:] for line in lines if line.startswith("| ")}
+    for name in ("epsdelta-full", "delta-full"):
+        cells = rows[f"| {name}"]
+        assert [cell.split(" ±")[0] for cell in cells] == [
+            f"{100 * held[suffix][name]:.1f}" for suffix in ("suite", "fresh")
+        ]
+    zero_cells = [cell.rstrip(" |") for cell in rows["| *zero action*"]]
+    assert zero_cells == [f"{100 * held[s]['zero']:.1f}" for s in ("suite", "fresh")]
 
 
 def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
