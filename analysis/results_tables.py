@@ -66,6 +66,16 @@ def _load(path: str) -> dict | None:
         return json.load(handle)
 
 
+def _baseline(base: str, suffix: str, policy: str = "scripted") -> dict | None:
+    """A baseline's summary on a suite (`base`/POLICY-SUFFIX), None where it was not run."""
+    return _load(os.path.join(base, f"{policy}-{suffix}", "summary.json"))
+
+
+def _drawn(suffix: str, meta: dict) -> str:
+    """The cases a fresh suite was drawn as, for its caption; nothing for a known suite."""
+    return f", cases `{meta['cases']}`" if suffix == "fresh" else ""
+
+
 def _pct(rate: dict) -> str:
     mean, se2 = rate.get("mean"), rate.get("se2")
     if mean is None:
@@ -212,9 +222,8 @@ def build(results: str, base: str, per_case: bool = False) -> str:
         baselines = [(policy, _load(os.path.join(path, "summary.json"))) for policy, path in found]
         folders = {"run": folder, **dict(found)} if per_case else None
         meta = run["meta"]
-        drawn = f", cases `{meta['cases']}`" if suffix == "fresh" else ""
         parts += [
-            f"### Success on {description} (`{folder}`{drawn})",
+            f"### Success on {description} (`{folder}`{_drawn(suffix, meta)})",
             "",
             f"Models: {meta.get('models')} ({_source(meta)}); "
             "% sustained holding, mean over seeds ± 2 SE over seeds"
@@ -247,17 +256,17 @@ def build(results: str, base: str, per_case: bool = False) -> str:
 def headline(results: str, base: str) -> str:
     """The README's tables: success on the project's suite, then all objects on every
     evaluated suite side by side."""
-    run = _load(os.path.join(results, "eval-suite", "summary.json"))
+    suites = list(_evaluated_suites(results))
+    run = next((run for suffix, _, _, run in suites if suffix == "suite"), None)
     if run is None:
         raise SystemExit(f"no {results}/eval-suite/summary.json")
-    scripted = _load(os.path.join(base, "scripted-suite", "summary.json"))
+    scripted = _baseline(base, "suite")
     lines = [
         f"Models: {run['meta'].get('models')} ({_source(run['meta'])}), the "
         "project's 240 cases, % sustained holding ± 2 SE over seeds:",
         "",
         *success_table(run, [("scripted", scripted)] if scripted else []),
     ]
-    suites = list(_evaluated_suites(results))
     if len(suites) > 1:
         lines += ["", *suites_table(suites, base)]
     return "\n".join(lines)
@@ -266,9 +275,12 @@ def headline(results: str, base: str) -> str:
 def suites_table(suites: list, base: str) -> list[str]:
     """Success on all objects on each evaluated suite side by side (the unseen fresh suite
     beside the known ones), the zero action's (`base`/scripted-SUFFIX) last."""
-    header = " | ".join(f"{description} (`{suffix}`)" for suffix, description, _, _ in suites)
+    header = " | ".join(
+        f"{description} (`{suffix}`{_drawn(suffix, run['meta'])})"
+        for suffix, description, _, run in suites
+    )
     lines = [
-        f"All objects, % sustained holding ± 2 SE over seeds, on each suite{_fresh_note(suites)}:",
+        "All objects, % sustained holding ± 2 SE over seeds, on each suite:",
         "",
         f"| framework | {header} |",
         "| --- |" + " --- |" * len(suites),
@@ -280,21 +292,13 @@ def suites_table(suites: list, base: str) -> list[str]:
             for _, _, _, run in suites
         ]
         lines.append(f"| {name} | {' | '.join(cells)} |")
-    zero = [
-        _load(os.path.join(base, f"scripted-{suffix}", "summary.json")) for suffix, *_ in suites
-    ]
+    zero = [_baseline(base, suffix) for suffix, *_ in suites]
     if any(zero):
         cells = [
             "-" if z is None else _pct(z["frameworks"]["scripted"]["success"]["all"]) for z in zero
         ]
         lines.append(f"| *zero action* | {' | '.join(cells)} |")
     return lines
-
-
-def _fresh_note(suites: list) -> str:
-    """Where the fresh suite was drawn from, for the table's caption."""
-    fresh = [run["meta"]["cases"] for suffix, _, _, run in suites if suffix == "fresh"]
-    return f" (fresh: `{fresh[0]}`)" if fresh else ""
 
 
 @functools.cache
@@ -450,13 +454,6 @@ def physics_fix(results: str) -> str:
     )
     out = []
     for suite, label in SUITES:
-        out += [
-            f"On {label}, % sustained holding ± 2 SE over seeds (committed: the same models "
-            "under the old physics):",
-            "",
-            "| models | framework | box | cylinder | sphere | all | all, committed |",
-            "| --- | --- | --- | --- | --- | --- | --- |",
-        ]
         rows = [
             (
                 name,
@@ -470,10 +467,19 @@ def physics_fix(results: str) -> str:
             (
                 "zero action",
                 "scripted",
-                _load(os.path.join(results, f"scripted-{suite}", "summary.json")),
-                _load(os.path.join(root, "baselines", f"scripted-{suite}", "summary.json")),
+                _baseline(results, suite),
+                _baseline(os.path.join(root, "baselines"), suite),
             )
         )
+        if all(fixed is None for _, _, fixed, _ in rows):
+            continue  # a suite nothing was re-run on (the fresh one, before a FRESH_SEED run)
+        out += [
+            f"On {label}, % sustained holding ± 2 SE over seeds (committed: the same models "
+            "under the old physics):",
+            "",
+            "| models | framework | box | cylinder | sphere | all | all, committed |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
+        ]
         for name, note, fixed, committed in rows:
             if fixed is None:
                 out.append(f"| {name} ({note}) | not evaluated yet | | | | | |")
@@ -540,7 +546,7 @@ def earlier_studies(results: str, earlier: str, sizes: tuple[int, ...] = (4, 8))
                 means = 100 * np.array(rates[k][framework])
                 cells.append(f"{means.min():.1f}-{means.max():.1f}")
             out.append(f"| {framework} | " + " | ".join(cells) + " |")
-        zero = _load(os.path.join(earlier, f"scripted-{suite}", "summary.json"))
+        zero = _baseline(earlier, suite)
         for z in (zero or {}).get("frameworks", {}).values():
             cells = [_pct(z["success"]["all"])] * (len(others) + 1) + ["-"] * len(sizes)
             out.append("| *zero action* | " + " | ".join(cells) + " |")

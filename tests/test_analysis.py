@@ -181,8 +181,9 @@ def test_readme_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
     with open(summary, "w") as handle:
         json.dump(fresh, handle)
     lines = tables.suites_table(list(tables._evaluated_suites(str(study))), str(base))
-    assert "(fresh: `generate_test_suite(seed=77, objects_per_type=2)`)" in lines[0]
-    assert "(`suite`)" in lines[2] and "(`fresh`)" in lines[2] and "(`paper`)" not in lines[2]
+    header = lines[2]
+    assert "(`fresh`, cases `generate_test_suite(seed=77, objects_per_type=2)`)" in header
+    assert "(`suite`)" in header and "(`paper`" not in header
     rows = {line.split(" | ")[0]: line.split(" | ")[1:] for line in lines if line.startswith("| ")}
     for name in ("epsdelta-full", "delta-full"):
         cells = rows[f"| {name}"]
@@ -191,6 +192,25 @@ def test_readme_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
         ]
     zero_cells = [cell.rstrip(" |") for cell in rows["| *zero action*"]]
     assert zero_cells == [f"{100 * held[s]['zero']:.1f}" for s in ("suite", "fresh")]
+
+
+def test_physics_fix_table_leaves_out_the_suites_nothing_was_re_run_on(tmp_path):
+    tables = _script("results_tables")
+    rng = np.random.default_rng(11)
+    fixed = _table(rng, {"epsdelta-full": rng.uniform(0.6, 0.9, 4)}, cases=48)
+    committed = _table(rng, {"epsdelta-full": rng.uniform(0.2, 0.4, 4)}, cases=48)
+    _eval_folder(tmp_path / "physics-fix" / "cpu-study-suite", fixed)
+    _eval_folder(tmp_path / "cpu-study" / "eval-suite", committed)
+    text = tables.physics_fix(str(tmp_path / "physics-fix"))
+    assert text.startswith("On the project's seeded 240 cases")
+    assert "thesis's own" not in text and "fresh" not in text  # nothing re-run on those
+    rows = [line.split(" | ") for line in text.splitlines() if line.startswith("| cpu-study")]
+    by_name = {row[0]: row for row in rows}
+    row = by_name["| cpu-study (thesis settings, 4 seeds)"]
+    assert row[5].startswith(f"{100 * fixed['sustained_holding'].mean():.1f} ± ")
+    assert row[6].startswith(f"{100 * committed['sustained_holding'].mean():.1f} ± ")
+    # a study of an evaluated suite that was not re-run is named, not dropped
+    assert by_name["| cpu-study-wrist (half wrist, 8 seeds)"][1] == "not evaluated yet"
 
 
 def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
