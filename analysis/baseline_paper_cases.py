@@ -20,7 +20,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mjxgrasp.env import cases as case_lib  # noqa: E402
-from mjxgrasp.env.grasp_env import EnvConfig  # noqa: E402
+from mjxgrasp.env.config import EnvConfig  # noqa: E402
 from mjxgrasp.evaluate import runner  # noqa: E402
 
 

@@ -16,7 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import ACTION_SIZE, EnvConfig
+from mjxgrasp.env.config import EnvConfig
+from mjxgrasp.env.grasp_env import ACTION_SIZE
 from mjxgrasp.evaluate import runner
 
 

@@ -26,7 +26,7 @@ import jax
 import numpy as np
 
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import EnvConfig
+from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.evaluate import export, report, runner
 
 STAGES = ("knocked over", "finger at its limit", "refine", "lift", "hold")

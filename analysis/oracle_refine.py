@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import EnvConfig
+from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.grasp_script import ground_truth_pose
 from mjxgrasp.evaluate import runner
 from mjxgrasp.evaluate.cli import DEFAULT_CASES

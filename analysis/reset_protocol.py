@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import EnvConfig
+from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.evaluate import runner
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

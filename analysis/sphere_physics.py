@@ -23,7 +23,8 @@ import numpy as np
 
 from mjxgrasp.constants import SPHERE
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import ACTION_SIZE, EnvConfig
+from mjxgrasp.env.config import EnvConfig
+from mjxgrasp.env.grasp_env import ACTION_SIZE
 from mjxgrasp.evaluate import runner
 from mjxgrasp.scene.mjcf import SceneConfig
 

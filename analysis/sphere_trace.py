@@ -21,7 +21,8 @@ from sphere_physics import parse_variant
 
 from mjxgrasp.constants import SPHERE
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.env.config import EnvConfig
+from mjxgrasp.env.grasp_env import GraspRefineEnv
 from mjxgrasp.scene.mjcf import SceneConfig
 
 LINKS = ("palm", "prox1", "prox2", "prox3", "dist1", "dist2", "dist3")

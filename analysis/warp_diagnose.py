@@ -21,7 +21,8 @@ import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv, _tilt_angle
+from mjxgrasp.env.config import EnvConfig
+from mjxgrasp.env.grasp_env import GraspRefineEnv, _tilt_angle
 from mjxgrasp.env.grasp_script import ApproachVariation
 from mjxgrasp.physics import make_physics
 from mjxgrasp.physics.warp_backend import quiet_warp

@@ -20,7 +20,7 @@ import numpy as np
 
 from mjxgrasp.constants import BOX, CYLINDER, OBJECT_TYPES, SPHERE
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import EnvConfig
+from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.evaluate import runner
 
 

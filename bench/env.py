@@ -17,7 +17,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv, _grasp_metrics
+from mjxgrasp.env.config import EnvConfig
+from mjxgrasp.env.grasp_env import GraspRefineEnv, _grasp_metrics
 
 
 def timed(fn, *args, repeats: int = 1):

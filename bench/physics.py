@@ -33,7 +33,7 @@ from mujoco import rollout
 
 from mjxgrasp.constants import OBJECT_TYPES
 from mjxgrasp.env.cases import sample_objects
-from mjxgrasp.env.grasp_env import EnvConfig
+from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.grasp_script import (
     GraspScript,
     object_ground_truth,

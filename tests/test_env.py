@@ -16,7 +16,8 @@ from _env_common import ground_truth_cuboids
 from mjxgrasp import metrics
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env import frameworks as fw
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.env.config import EnvConfig
+from mjxgrasp.env.grasp_env import GraspRefineEnv
 from mjxgrasp.env.grasp_script import ApproachVariation, approach_pose
 
 PAPER = (

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from _env_common import check_blown_up_env_is_contained, ground_truth_cuboids
 
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.env.config import EnvConfig
+from mjxgrasp.env.grasp_env import GraspRefineEnv
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,8 @@ import pytest
 from _env_common import check_blown_up_env_is_contained, ground_truth_cuboids
 
 from mjxgrasp.env.cases import sample_objects
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv
+from mjxgrasp.env.config import EnvConfig
+from mjxgrasp.env.grasp_env import GraspRefineEnv
 from mjxgrasp.env.grasp_script import object_ground_truth
 from mjxgrasp.physics import make_physics, resolve_backend, warp_backend
 from tests._physics_common import backed_off, vmap_matches_separate

@@ -18,7 +18,7 @@ from scipy import stats as scipy_stats
 from mjxgrasp import provenance
 from mjxgrasp.agent.networks import NetworkConfig, actor_apply, init_actor
 from mjxgrasp.env import cases as case_lib
-from mjxgrasp.env.grasp_env import EnvConfig
+from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.evaluate import cli, merge, report, runner
 from mjxgrasp.evaluate.export import export_actors, load_run_actors, run_metadata
 from mjxgrasp.evaluate.numpy_actor import NumpyActor

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from mjxgrasp.env.grasp_env import EnvConfig, GraspRefineEnv, State
+from mjxgrasp.env.config import EnvConfig
+from mjxgrasp.env.grasp_env import GraspRefineEnv, State
 
 __all__ = ["BraxTrainingEnv", "EnvConfig", "GraspRefineEnv", "State", "wrap_for_brax_training"]
 

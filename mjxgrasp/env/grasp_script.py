@@ -23,7 +23,7 @@ from mjxgrasp.physics.types import ContactReadout
 from mjxgrasp.scene.objects import ObjectParams
 
 if TYPE_CHECKING:
-    from mjxgrasp.env.grasp_env import EnvConfig
+    from mjxgrasp.env.config import EnvConfig
 
 
 def ground_truth_pose(obj_pos: jax.Array) -> jax.Array:
@@ -200,7 +200,7 @@ def scripted_grasp(
     `config.lift_success_height`).
     """
     if config is None:
-        from mjxgrasp.env.grasp_env import EnvConfig
+        from mjxgrasp.env.config import EnvConfig
 
         config = EnvConfig()
     dt = physics.dt

@@ -21,8 +21,8 @@ from typing import Any
 
 from mjxgrasp.agent.sac import SACConfig
 from mjxgrasp.env.cases import SamplingRanges
+from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.frameworks import ObservationBounds, RewardConfig
-from mjxgrasp.env.grasp_env import EnvConfig
 from mjxgrasp.scene.mjcf import SceneConfig
 from mjxgrasp.train.frameworks import FRAMEWORKS, parse_frameworks
 from mjxgrasp.train.loop import TrainConfig
