@@ -1,21 +1,23 @@
-"""Every saved config committed under results/ loads as it did before configs were versioned.
+"""Every config ever saved with a committed export loads as it did when it was written.
 
-The committed exports (results/**/actors/FRAMEWORK/seed_NNN.npz) carry their run's config as
-`study_config`, written by versions of the code without `config_version` (version 0) and some
-without settings added since; the oldest carry none. Read through `migrate`, each must give the
-config that the code of the time trained (its own recorded fingerprint) and that the loader
-before versioning gave (the fingerprints below, computed with that loader).
+The exports once committed (results/**/actors/FRAMEWORK/seed_NNN.npz, commit 529e650) carry their
+run's config as `study_config`, written by versions of the code without `config_version` (version
+0) and some without settings added since; the oldest carry none. tests/data/saved_configs.json
+holds each file's saved config and recorded fingerprint (tests/data/make_saved_configs.py made
+it). Read through `migrate`, each must give the config that the code of the time trained (its own
+recorded fingerprint) and that the loader before versioning gave (the fingerprints below,
+computed with that loader).
 """
 
-import glob
 import json
 import os
 
+import jax
+import numpy as np
 import pytest
 
-from mjxgrasp.evaluate import numpy_actor
+from mjxgrasp.evaluate import export
 from mjxgrasp.evaluate.export import exported_study_config
-from mjxgrasp.train import parts
 from mjxgrasp.train.config import (
     CONFIG_VERSION,
     StudyConfig,
@@ -23,10 +25,12 @@ from mjxgrasp.train.config import (
     load_config_file,
     migrate,
 )
+from mjxgrasp.train.frameworks import FRAMEWORKS
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
-RESULTS = os.path.join(ROOT, "results")
-# actors folder under results/ -> fingerprint of exported_study_config before versioning
+with open(os.path.join(os.path.dirname(__file__), "data", "saved_configs.json")) as _handle:
+    FIXTURE = json.load(_handle)
+# actors folder once under results/ -> fingerprint of exported_study_config before versioning
 EXPECTED = {
     "attempts/fix-forces": "9dd4450f0fa25245",
     "attempts/fix-holding": "94238aadb81b8a60",
@@ -40,89 +44,118 @@ EXPECTED = {
     "cpu-study-wrist/eval-suite": "c14b666e9d3fca72",
     "cpu-study/eval-suite": "9ca23ec592c99255",
 }
-
-
-# actors folders under results/ written since configs were versioned (their study_config has
-# a config_version): each file must rebuild the fingerprint it records
+# actors folders written since configs were versioned (their study_config has a config_version):
+# each file must rebuild the fingerprint it records
 VERSIONED = ("study-40/eval-suite",)
+SQUEEZED = os.path.join(ROOT, "studies", "squeezed-40", "config.toml")
 
 
-def _all_model_files() -> list[str]:
-    return sorted(
-        glob.glob(os.path.join(RESULTS, "**", "actors", "*", "seed_*.npz"), recursive=True)
-    )
+def _saved(entry: dict) -> dict | None:
+    return None if entry["config"] is None else FIXTURE["configs"][entry["config"]]
 
 
-def _versioned(path: str) -> bool:
-    return "config_version" in numpy_actor.read_model_file(path)[2].get("study_config", {})
+def _files(versioned: bool) -> list[tuple[str, str, dict]]:
+    """(folder, FRAMEWORK/seed_NNN, entry) of the exports written before (or since) versions."""
+    out = []
+    for folder, files in sorted(FIXTURE["exports"].items()):
+        for name, entry in sorted(files.items()):
+            saved = _saved(entry) or {}
+            if ("config_version" in saved) == versioned:
+                out.append((folder, name, entry))
+    return out
 
 
-def _model_files() -> list[str]:
-    """The exports written before configs were versioned."""
-    return [f for f in _all_model_files() if not _versioned(f)]
-
-
-def _folder(path: str) -> str:
-    """results/FOLDER/actors/FRAMEWORK/seed_NNN.npz -> FOLDER."""
-    relative = os.path.relpath(path, RESULTS).replace(os.sep, "/")
-    return relative.split("/actors/")[0]
-
-
-def test_the_committed_exports_are_all_known():
-    files = _model_files()
-    assert len(files) == 160
-    assert sorted({_folder(f) for f in files}) == sorted(EXPECTED)
+def test_the_fixture_holds_every_export_once_committed():
+    assert FIXTURE["commit"].startswith("529e650")
+    old = _files(versioned=False)
+    assert len(old) == 160
+    assert sorted({folder for folder, _, _ in old}) == sorted(EXPECTED)
+    new = _files(versioned=True)
+    assert len(new) == 280
+    assert sorted({folder for folder, _, _ in new}) == sorted(VERSIONED)
 
 
 def test_the_versioned_exports_rebuild_the_fingerprints_they_record():
-    files = [f for f in _all_model_files() if _versioned(f)]
-    assert files, "no versioned export committed"
-    assert sorted({_folder(f) for f in files}) == sorted(VERSIONED)
-    for path in files:
-        meta = numpy_actor.read_model_file(path)[2]
-        assert 1 <= meta["study_config"]["config_version"] <= CONFIG_VERSION, path
-        assert config_from_saved(meta["study_config"]).fingerprint() == meta["fingerprint"], path
+    for folder, name, entry in _files(versioned=True):
+        saved = _saved(entry)
+        assert 1 <= saved["config_version"] <= CONFIG_VERSION, (folder, name)
+        assert config_from_saved(saved).fingerprint() == entry["fingerprint"], (folder, name)
 
 
-def test_every_committed_model_file_rebuilds_the_config_its_run_trained():
+def test_every_saved_config_rebuilds_the_config_its_run_trained():
     dated = undated = 0
-    for path in _model_files():
-        meta = numpy_actor.read_model_file(path)[2]
-        if "study_config" not in meta:
+    for folder, name, entry in _files(versioned=False):
+        saved = _saved(entry)
+        if saved is None:
             undated += 1
             continue
-        saved = meta["study_config"]
-        assert "config_version" not in saved, path  # all written before versions existed
         config = config_from_saved(saved)
         # the fingerprint train.py computed for the run when it wrote the run's config.json
-        assert config.fingerprint() == meta["fingerprint"], path
+        assert config.fingerprint() == entry["fingerprint"], (folder, name)
         # migrate fills only what the file lacks, with the value from before it existed
         scene, rewards = saved["env"]["scene"], saved["env"].get("rewards", {})
-        assert config.env.scene.noslip_iterations == scene.get("noslip_iterations", 0), path
-        assert config.env.rewards.holding_weight == rewards.get("holding_weight", 0.0), path
+        assert config.env.scene.noslip_iterations == scene.get("noslip_iterations", 0)
+        assert config.env.rewards.holding_weight == rewards.get("holding_weight", 0.0)
         dated += 1
     assert (dated, undated) == (132, 28)
 
 
+def _write_export(out: str, files: dict) -> None:
+    """An actors folder of zero-weight models carrying the fixture's metas, as once committed."""
+    seeds: dict[str, list[int]] = {}
+    for name in files:
+        framework, seed = name.split("/")
+        seeds.setdefault(framework, []).append(int(seed.removeprefix("seed_")))
+    for name, entry in files.items():
+        framework, seed = name.split("/")
+        saved = _saved(entry)
+        hidden = tuple((saved or {}).get("sac", {}).get("hidden", (256, 256)))
+        template = export._actor_template(framework, hidden)
+        params = jax.tree_util.tree_map(lambda x: np.zeros((1, *x.shape), np.float32), template)
+        meta = {"fingerprint": entry["fingerprint"]}
+        if saved is not None:
+            meta["study_config"] = saved
+        seed_array = np.array([int(seed.removeprefix("seed_"))])
+        export.export_actors(
+            {framework: (seed_array, params)}, out, meta, keep_seeds={framework: seeds[framework]}
+        )
+
+
 @pytest.mark.parametrize("folder", sorted(EXPECTED))
 def test_every_committed_export_loads_as_before_versioning(folder):
-    actors = os.path.join(RESULTS, folder, "actors")
-    if folder == "cpu-study-no-slip-off/eval-suite":
-        with pytest.warns(UserWarning, match="no study_config"):
-            config = exported_study_config(actors)
-        # made before study_config was recorded: the defaults as they were, i.e. no-slip off
-        no_slip_off = load_config_file(os.path.join(ROOT, "configs", "no-slip-off.toml"))
-        assert config.fingerprint() == no_slip_off.fingerprint()
-        assert config == config_from_saved({})
-    else:
-        config = exported_study_config(actors)
+    """What exported_study_config read from each folder: its first model file's config (in
+    FRAMEWORKS order), checked against the others' env."""
+    files = FIXTURE["exports"][folder]
+    first = min(files, key=lambda n: (list(FRAMEWORKS).index(n.split("/")[0]), n))
+    config = config_from_saved(_saved(files[first]) or {})
     assert config.fingerprint() == EXPECTED[folder]
     assert (config.chunk_iters, config.checkpoint_every) == (10, 5)
+    if folder == "cpu-study-no-slip-off/eval-suite":
+        # made before study_config was recorded: the defaults as they were, i.e. no-slip off
+        assert config == config_from_saved({})
+        assert config.env.scene.noslip_iterations == 0
+        assert config.env.contact_squeeze == 0.2
+
+
+@pytest.mark.parametrize("folder", ["cpu-study-wrist/eval-suite", "cpu-study-no-slip-off/eval-suite"])
+def test_an_export_folder_of_saved_configs_loads_through_the_exporter(tmp_path, folder):
+    """The folder path itself: five runs merged into one folder (same env), and a folder made
+    before study_config was recorded (a warning)."""
+    files = FIXTURE["exports"][folder]
+    if folder.startswith("cpu-study-wrist"):
+        files = {n: e for n, e in files.items() if n.endswith(("seed_000", "seed_004"))}
+    _write_export(str(tmp_path), files)
+    if folder.startswith("cpu-study-no-slip-off"):
+        with pytest.warns(UserWarning, match="no study_config"):
+            config = exported_study_config(str(tmp_path))
+    else:
+        config = exported_study_config(str(tmp_path))
+    assert config.fingerprint() == EXPECTED[folder]
 
 
 def test_a_migrated_config_is_saved_in_the_current_version():
-    path = _model_files()[0]
-    saved = numpy_actor.read_model_file(path)[2]["study_config"]
+    (_, _, entry), *_ = _files(versioned=False)
+    saved = _saved(entry)
     config = config_from_saved(saved)
     again = config.to_dict()
     assert again["config_version"] == CONFIG_VERSION
@@ -136,52 +169,23 @@ def test_a_migrated_config_is_saved_in_the_current_version():
     "name", sorted(n for n in os.listdir(os.path.join(ROOT, "configs")) if n.endswith(".toml"))
 )
 def test_every_config_file_loads(name):
-    """configs/*.toml all load; the long-run variants change only the chunking (not in the
-    fingerprint), so their studies are those of the files they chunk."""
-    config = load_config_file(os.path.join(ROOT, "configs", name))
-    chunked = {"long-run.toml": None, "fix-wrist-long-run.toml": "fix-wrist.toml"}
-    if name in chunked:
-        base = chunked[name]
-        plain = StudyConfig() if base is None else load_config_file(f"{ROOT}/configs/{base}")
-        assert config.fingerprint() == plain.fingerprint()
-        assert (config.chunk_iters, config.checkpoint_every) == (4, 2)
-        assert (plain.chunk_iters, plain.checkpoint_every) != (4, 2)
+    assert isinstance(load_config_file(os.path.join(ROOT, "configs", name)), StudyConfig)
 
 
-@pytest.mark.parametrize("study", ["study-40"])
-def test_a_study_in_parts_is_committed_whole_for_each_collected_part(study):
-    """Each framework whose actors are committed has the rest of its collected parts beside them
-    (a run record per part, a gzipped log per seed, TensorBoard scalars), trained to the end with
-    the same settings as the others, and its actors are exactly its parts' seeds: what `parts
-    status` and study40.sh eval read on a fresh checkout (the records were once left out by a
-    .gitignore pattern). A framework is whole at 40 seeds or, between sessions, one of its seed
-    ranges short."""
-    root = os.path.join(RESULTS, study)
-    actors = os.path.join(root, "eval-suite", "actors")
-    frameworks = sorted(f for f in os.listdir(actors) if os.path.isdir(os.path.join(actors, f)))
-    assert frameworks
-    found = parts.status(root)
-    assert sorted(found["collected"] + found["other_seeds"]) == frameworks
-    held = parts.collected_seeds(root)
-    records = parts._part_records(root)
-    settings = set()
-    for framework in frameworks:
-        seeds = held[framework]
-        models = sorted(os.listdir(os.path.join(actors, framework)))
-        assert models == [f"seed_{s:03d}.npz" for s in seeds]
-        logs = os.listdir(os.path.join(root, "training", "logs", framework))
-        assert sorted(logs) == [f"seed_{s:03d}.csv.gz" for s in seeds]
-        if framework in found["other_seeds"]:
-            assert set(seeds) < set(range(40))
-        for name, record in records[framework].items():
-            config = config_from_saved(record["config"])
-            assert name == parts.record_name(framework, config)
-            assert config.fingerprint() == record["fingerprint"]
-            assert record["iterations_done"] == config.train_config().num_iters
-            assert config.frameworks == (framework,)
-            assert os.listdir(os.path.join(root, "training", "tensorboard", name))
-            fingerprinted = config.fingerprinted()
-            for key in ("frameworks", "seeds", "first_seed"):
-                fingerprinted.pop(key)
-            settings.add(json.dumps(fingerprinted, sort_keys=True))
-    assert len(settings) == 1
+def test_the_squeezed_study_config_trains_what_its_models_were_trained_with():
+    """studies/squeezed-40/config.toml gives the settings every one of the study's 280 saved
+    configs holds (all but the framework and seed range of its part), with its chunking."""
+    config = load_config_file(SQUEEZED)
+    assert (config.chunk_iters, config.checkpoint_every) == (4, 2)
+
+    def settings(c: StudyConfig) -> dict:
+        plain = c.fingerprinted()
+        for key in ("frameworks", "seeds", "first_seed"):
+            plain.pop(key)
+        return plain
+
+    saved = {
+        json.dumps(settings(config_from_saved(_saved(entry))), sort_keys=True)
+        for _, _, entry in _files(versioned=True)
+    }
+    assert saved == {json.dumps(settings(config), sort_keys=True)}

@@ -380,8 +380,6 @@ def test_settings_added_later_keep_old_runs_fingerprints():
         plain.pop(name)
     then = hashlib.sha256(json.dumps(plain, sort_keys=True).encode()).hexdigest()[:16]
     assert old.fingerprint() == then != default.fingerprint()
-    repo = os.path.join(os.path.dirname(__file__), "..", "configs", "no-slip-off.toml")
-    assert load_config_file(repo).fingerprint() == old.fingerprint()
 
 
 def test_saved_configs_carry_their_version_and_a_newer_one_is_refused(tmp_path):
