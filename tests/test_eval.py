@@ -19,6 +19,8 @@ from mjxgrasp import provenance
 from mjxgrasp.agent.networks import NetworkConfig, actor_apply, init_actor
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.config import EnvConfig
+from mjxgrasp.env.frameworks import observation_size
+from mjxgrasp.env.grasp_env import ACTION_SIZE
 from mjxgrasp.evaluate import cli, merge, report, runner
 from mjxgrasp.evaluate.export import export_actors, load_run_actors, run_metadata
 from mjxgrasp.evaluate.numpy_actor import NumpyActor
@@ -480,12 +482,27 @@ def test_frameworks_evaluated_apart_merge_into_the_joint_evaluation(
     assert "no summary.json" in capsys.readouterr().err
 
 
-def test_test_protocol_current_puts_todays_reset_on_older_models():
-    """The committed 4-seed study was trained (and is evaluated by default) under the protocol
-    before issue 19; --test-protocol current gives it today's grip and retries, nothing else."""
-    actors = os.path.join(
-        os.path.dirname(__file__), "..", "results", "cpu-study", "eval-suite", "actors"
+def _older_export(out) -> str:
+    """An epsdelta-full model (zero weights) carrying the saved config of the 4-seed study of
+    before issue 19 (tests/data/saved_configs.json, as committed then)."""
+    with open(os.path.join(os.path.dirname(__file__), "data", "saved_configs.json")) as handle:
+        fixture = json.load(handle)
+    entry = fixture["exports"]["cpu-study/eval-suite"]["epsdelta-full/seed_000"]
+    saved = fixture["configs"][entry["config"]]
+    hidden = tuple(saved["sac"]["hidden"])
+    net = NetworkConfig(obs_size=observation_size("full"), act_size=ACTION_SIZE, hidden=hidden)
+    params = jax.tree_util.tree_map(
+        lambda x: np.zeros((1, *x.shape), np.float32), init_actor(jax.random.key(0), net)
     )
+    meta = {"study_config": saved, "fingerprint": entry["fingerprint"]}
+    export_actors({"epsdelta-full": (np.array([0]), params)}, str(out), meta)
+    return str(out)
+
+
+def test_test_protocol_current_puts_todays_reset_on_older_models(tmp_path):
+    """A model trained (and evaluated by default) under the protocol before issue 19;
+    --test-protocol current gives it today's grip and retries, nothing else."""
+    actors = _older_export(tmp_path / "actors")
     parser = cli.build_parser()
     base = ["--actors", actors, "--frameworks", "epsdelta-full"]
     groups, info, config = cli._groups(parser.parse_args(base))

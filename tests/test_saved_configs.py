@@ -137,7 +137,9 @@ def test_every_committed_export_loads_as_before_versioning(folder):
         assert config.env.contact_squeeze == 0.2
 
 
-@pytest.mark.parametrize("folder", ["cpu-study-wrist/eval-suite", "cpu-study-no-slip-off/eval-suite"])
+@pytest.mark.parametrize(
+    "folder", ["cpu-study-wrist/eval-suite", "cpu-study-no-slip-off/eval-suite"]
+)
 def test_an_export_folder_of_saved_configs_loads_through_the_exporter(tmp_path, folder):
     """The folder path itself: five runs merged into one folder (same env), and a folder made
     before study_config was recorded (a warning)."""
