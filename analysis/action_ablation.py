@@ -3,9 +3,9 @@
 Runs exported actors (eval.py --export) deterministically on the project's suite from the same
 start states as eval.py, with the policy's action kept or zeroed per part (wrist / fingers) and
 per stage (refine / lift and hold). The full policy reproduces eval.py's success; "zero" is the
-scripted baseline (docs/RESULTS.md, "Where the goals are missed"). Usage:
+scripted baseline. Usage:
 
-    .venv/bin/python analysis/action_ablation.py results/cpu-study/eval-suite/actors \
+    .venv/bin/python analysis/action_ablation.py results/study-40/eval-suite/actors \
         [--frameworks epsdelta-full,eps-full|all] [--variants policy,fingers,...] [--cases FILE]
 """
 

@@ -1,29 +1,19 @@
-"""Regenerate the tables of docs/RESULTS.md from eval.py's summary.json files under results/.
+"""Write a study's tables into its report from eval.py's summary.json and cases files.
 
-Everything between `<!-- tables:begin -->` and `<!-- tables:end -->` in RESULTS.md is replaced
-by tables built from the summaries (no figure is typed by hand). Usage:
+Everything between `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->` in the report is
+replaced by tables built from the evaluations under RESULTS (`eval-suite/`, `eval-paper/`,
+`eval-fresh/`: whichever exist) and the baselines (scripted, random) under `--baselines`
+(default: `baselines` beside RESULTS); no figure is typed by hand. The squeezed-reset study's
+tables (studies/squeezed-40/README.md):
 
-    .venv/bin/python analysis/results_tables.py results/cpu-study docs/RESULTS.md
-    .venv/bin/python analysis/results_tables.py results/cpu-study README.md --headline
-    .venv/bin/python analysis/results_tables.py results/cpu-study-no-slip-off docs/RESULTS.md \
-        --baselines results/baselines-no-slip-off --block no-slip-off
-    .venv/bin/python analysis/results_tables.py results/attempts docs/RESULTS.md --attempts \
-        --reference results/cpu-study/eval-suite --block attempts
-    .venv/bin/python analysis/results_tables.py results/physics-fix docs/RESULTS.md \
-        --physics-fix --block physics-fix
-    .venv/bin/python analysis/results_tables.py results/study-40 docs/RESULTS.md \
+    .venv/bin/python analysis/results_tables.py results/study-40 studies/squeezed-40/README.md \
+        --baselines results/study-40/baselines --block summary --headline
+    .venv/bin/python analysis/results_tables.py results/study-40 studies/squeezed-40/README.md \
         --baselines results/study-40/baselines --block study-40 --per-case
-    .venv/bin/python analysis/results_tables.py results/study-40 docs/RESULTS.md \
-        --earlier results/earlier-studies --block study-40-earlier
 
-Baselines (scripted, random) come from `--baselines` (default: `baselines` beside RESULTS); with
-`--block NAME` the markers are `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->`.
-`--earlier FOLDER` puts the 4- and 8-seed studies, re-run under today's physics and protocol
-(FOLDER, `OUT=FOLDER PROTOCOL=current bash analysis/physics_fix_reeval.sh`), beside the 40 seeds of RESULTS and
-the range of its disjoint 4-seed groups. `--attempts` tabulates every `fix-NAME/` folder of eval.py output under RESULTS (the attempts of
-analysis/attempts.sh, configs/fix-NAME.toml) against the same framework in `--reference`, the
-trained models paired with the reference's on the same (seed, case) trials; a reference named
-`...paper` is compared with the baselines' `scripted-paper`, any other with `scripted-suite`.
+`--headline` writes the short form (success per object on the project's suite, then all objects
+on every evaluated suite side by side); the default, each suite's success, goal and ordering
+tables, with `--per-case` also the standing cuboids and cylinders and success per error case.
 """
 
 from __future__ import annotations
@@ -34,12 +24,11 @@ import functools
 import json
 import math
 import os
-import tomllib
 
 import numpy as np
 
 from mjxgrasp.env.cases import CASE_LETTERS
-from mjxgrasp.evaluate import report, stats, thesis
+from mjxgrasp.evaluate import report, thesis
 
 BEGIN, END = "<!-- tables:begin -->", "<!-- tables:end -->"
 GROUPS = ("box", "cylinder", "sphere", "all")
@@ -167,18 +156,28 @@ def ordering_table(run: dict) -> list[str]:
     return lines
 
 
-def goal_lines(run: dict) -> list[str]:
+def goal_lines(run: dict, zero: dict | None = None) -> list[str]:
+    """epsdelta-full against the thesis's figures and the study's goal; with `zero` (the zero
+    action's summary on the same cases) a figure the zero action reaches too is not called met:
+    holding it needs no refinement."""
     f = run["frameworks"].get("epsdelta-full")
     if f is None:
         return []
     ref = thesis.SUCCESS["epsdelta-full"]
+    scripted = (zero or {}).get("frameworks", {}).get("scripted")
     out = []
     for g in ("box", "cylinder", "sphere"):
         mean = f["success"][g]["mean"]
         ok = mean is not None and 100 * mean >= ref[g]
+        verdict = "met" if ok else "not met"
+        if scripted is not None and scripted["success"][g]["mean"] is not None:
+            z = scripted["success"][g]["mean"]
+            if ok and mean <= z:
+                verdict = f"above it, as is the zero action alone ({100 * z:.1f} %): not met"
+            else:
+                verdict += f" (the zero action {100 * z:.1f} %)"
         out.append(
-            f"- epsdelta-full {g}: {_pct(f['success'][g])} % vs thesis {ref[g]:.1f} %: "
-            f"{'met' if ok else 'not met'}"
+            f"- epsdelta-full {g}: {_pct(f['success'][g])} % vs thesis {ref[g]:.1f} %: {verdict}"
         )
     goal = dict(zip(OBJECTS, STUDY_GOAL, strict=True))
     met = {g: (m := f["success"][g]["mean"]) is not None and 100 * m >= goal[g] for g in OBJECTS}
@@ -235,7 +234,7 @@ def build(results: str, base: str, per_case: bool = False) -> str:
             "",
             *success_table(run, baselines, folders),
             "",
-            *goal_lines(run),
+            *goal_lines(run, dict(baselines).get("scripted")),
             "",
             f"Orderings on {description}:",
             "",
@@ -254,7 +253,7 @@ def build(results: str, base: str, per_case: bool = False) -> str:
 
 
 def headline(results: str, base: str) -> str:
-    """The README's tables: success on the project's suite, then all objects on every
+    """A study's summary tables: success on the project's suite, then all objects on every
     evaluated suite side by side."""
     suites = list(_evaluated_suites(results))
     run = next((run for suffix, _, _, run in suites if suffix == "suite"), None)
@@ -308,14 +307,6 @@ def _rows(folder: str) -> tuple[dict[str, str], ...]:
         return tuple(csv.DictReader(handle))
 
 
-def _held(folder: str) -> dict[tuple[str, int, int], bool]:
-    """(framework, seed, case index) -> sustained holding, from an eval.py cases.csv."""
-    return {
-        (r["framework"], int(r["seed"]), int(r["case_index"])): float(r["sustained_holding"]) > 0.5
-        for r in _rows(folder)
-    }
-
-
 def _standing(folder: str, framework: str) -> str:
     """Success on the cuboids and cylinders the reset leaves standing (not reset_unstable)."""
     out = []
@@ -331,273 +322,19 @@ def _standing(folder: str, framework: str) -> str:
     return " / ".join(out)
 
 
-def _changes(name: str) -> str:
-    """The settings an attempt's config file changes, as `section.key = value`; a run named
-    with analysis/attempts.sh's SUFFIX (fix-NAME-SUFFIX) reads configs/fix-NAME.toml."""
-    configs = os.path.join(os.path.dirname(__file__), "..", "configs")
-    parts = name.split("-")
-    while parts and not os.path.isfile(os.path.join(configs, "-".join(parts) + ".toml")):
-        parts.pop()
-    if not parts:
-        return "?"
-    path = os.path.join(configs, "-".join(parts) + ".toml")
-    with open(path, "rb") as handle:
-        values = tomllib.load(handle)
-
-    def flat(prefix: str, table: dict) -> list[str]:
-        out = []
-        for key, value in table.items():
-            if isinstance(value, dict):
-                out += flat(f"{prefix}{key}.", value)
-            else:
-                out.append(
-                    f"{prefix}{key} = {value:.4g}"
-                    if isinstance(value, float)
-                    else f"{prefix}{key} = {value}"
-                )
-        return out
-
-    return ", ".join(flat("", values))
-
-
-def attempts(results: str, reference: str, base: str) -> str:
-    """One row per attempt beside the reference run's models of the same framework."""
-    ref_summary = _load(os.path.join(reference, "summary.json"))
-    if ref_summary is None:
-        raise SystemExit(f"no {reference}/summary.json")
-    ref_held = _held(reference)
-    suite = "paper" if os.path.basename(os.path.normpath(reference)).endswith("paper") else "suite"
-    scripted_dir = os.path.join(base, f"scripted-{suite}")
-    described = dict(SUITES)[suite]
-    zero = {k[2]: v for k, v in _held(scripted_dir).items()}
-
-    def versus_zero(held: dict, framework: str) -> str:
-        own = [(v, zero[k[2]]) for k, v in held.items() if k[0] == framework]
-        won = sum(1 for v, z in own if v and not z)
-        lost = sum(1 for v, z in own if z and not v)
-        return f"{won} / {lost}"
-
-    names = sorted(
-        n
-        for n in os.listdir(results)
-        if n.startswith("fix-") and os.path.isfile(os.path.join(results, n, "summary.json"))
-    )
-    seeds = sorted({k[1] for n in names for k in _held(os.path.join(results, n))})
-    steps = sorted(
-        {
-            _load(os.path.join(results, n, "summary.json"))["meta"].get("trained_steps")
-            for n in names
-        }
-    )
-    lines = [
-        f"Each attempt: its framework, seeds {', '.join(map(str, seeds))}, "
-        f"steps trained {' or '.join(map(str, steps))}, on {described}; "
-        f'"vs study" pairs every (seed, case) trial with the models of `{reference}` '
-        '(one-sided paired t-test over trials that the attempt holds more); "won / lost" counts '
-        f"the trials held and dropped where the zero action (`{scripted_dir}`) drops and holds; "
-        '"standing": box / cylinder success on the cases whose reset leaves the object standing.',
-        "",
-        "| attempt | change | box | cylinder | sphere | all | E / F / G / H | vs study (pts, p) "
-        "| won / lost vs zero action | standing |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
-
-    def row(label: str, change: str, summary: dict, framework: str, extra: str) -> str:
-        f = summary["frameworks"][framework]
-        cells = " | ".join(_pct(f["success"][g]) for g in GROUPS)
-        hard = " / ".join(
-            f"{100 * f['by_case'][c]['mean']:.0f}" for c in CASE_LETTERS[4:] if c in f["by_case"]
-        )
-        return f"| {label} | {change} | {cells} | {hard} | {extra} |"
-
-    for framework in ref_summary["frameworks"]:
-        found = [
-            n
-            for n in names
-            if framework in _load(os.path.join(results, n, "summary.json"))["frameworks"]
-        ]
-        if not found:
-            continue
-        lines.append(
-            row(
-                f"study ({framework})",
-                "none (the thesis's settings)",
-                ref_summary,
-                framework,
-                f"- | {versus_zero(ref_held, framework)} | {_standing(reference, framework)}",
-            )
-        )
-        for name in found:
-            summary = _load(os.path.join(results, name, "summary.json"))
-            held = _held(os.path.join(results, name))
-            keys = sorted(k for k in held if k[0] == framework and k in ref_held)
-            x = np.array([held[k] for k in keys], np.float64)
-            y = np.array([ref_held[k] for k in keys], np.float64)
-            test = stats.paired_t_test(x, y)
-            folder = os.path.join(results, name)
-            extra = (
-                f"{100 * test.mean_difference:+.1f}, p {_p(test.p)} | "
-                f"{versus_zero(held, framework)} | {_standing(folder, framework)}"
-            )
-            lines.append(row(name, _changes(name), summary, framework, extra))
-    return "\n".join(lines)
-
-
-def physics_fix(results: str) -> str:
-    """The committed models and the zero action re-run under the corrected physics (RESULTS
-    = results/physics-fix, made by analysis/physics_fix_reeval.sh) beside their committed
-    evaluations (results/cpu-study*, results/baselines)."""
-    root = os.path.dirname(os.path.normpath(results))
-    studies = (
-        ("cpu-study", "thesis settings, 4 seeds"),
-        ("cpu-study-wrist", "half wrist, 8 seeds"),
-    )
-    out = []
-    for suite, label in SUITES:
-        rows = [
-            (
-                name,
-                note,
-                _load(os.path.join(results, f"{name}-{suite}", "summary.json")),
-                _load(os.path.join(root, name, f"eval-{suite}", "summary.json")),
-            )
-            for name, note in studies
-        ]
-        rows.append(
-            (
-                "zero action",
-                "scripted",
-                _baseline(results, suite),
-                _baseline(os.path.join(root, "baselines"), suite),
-            )
-        )
-        if all(fixed is None for _, _, fixed, _ in rows):
-            continue  # a suite nothing was re-run on (the fresh one, before a FRESH_SEED run)
-        out += [
-            f"On {label}, % sustained holding ± 2 SE over seeds (committed: the same models "
-            "under the old physics):",
-            "",
-            "| models | framework | box | cylinder | sphere | all | all, committed |",
-            "| --- | --- | --- | --- | --- | --- | --- |",
-        ]
-        for name, note, fixed, committed in rows:
-            if fixed is None:
-                out.append(f"| {name} ({note}) | not evaluated yet | | | | | |")
-                continue
-            for framework, f in fixed["frameworks"].items():
-                cells = " | ".join(_pct(f["success"][g]) for g in GROUPS)
-                old = (committed or {}).get("frameworks", {}).get(framework)
-                old_all = _pct(old["success"]["all"]) if old else "-"
-                out.append(f"| {name} ({note}) | {framework} | {cells} | {old_all} |")
-        out.append("")
-    return "\n".join(out).rstrip()
-
-
-EARLIER_STUDIES = (
-    (
-        "cpu-study",
-        "cpu-study: 4 seeds, thesis settings, trained under the old physics and protocol",
-    ),
-    ("cpu-study-wrist", "cpu-study-wrist: 8 seeds, half wrist scales, the same"),
-)
-
-
-def _ordering_cell(test: dict | None) -> str:
-    if test is None:
-        return "-"
-    seeds = test.get("seeds") or {}
-    diff = seeds.get("mean_difference")
-    return "-" if diff is None else f"{100 * diff:+.1f}, p {_p(seeds.get('p'))}"
-
-
-def earlier_studies(results: str, earlier: str, sizes: tuple[int, ...] = (4, 8)) -> str:
-    """The seeds of RESULTS beside the earlier 4- and 8-seed studies (EARLIER: their models and
-    the zero action under today's physics and test protocol, the same cases), per framework and
-    per thesis ordering, with what disjoint groups of `sizes` of RESULTS's seeds find."""
-    out = []
-    for suite, label, folder, run in _evaluated_suites(results):
-        others = [
-            (note, _load(os.path.join(earlier, f"{name}-{suite}", "summary.json")))
-            for name, note in EARLIER_STUDIES
-        ]
-        table = report.read_cases_csv(report.cases_file(folder))
-        seeds = len(np.unique(table["seed"]))
-        rates = {k: report.group_rates(table, k) for k in sizes}
-        heads = [note for note, _ in others] + [f"{seeds} seeds, these models"]
-        heads += [f"{seeds // k} groups of {k} seeds" for k in sizes]
-        rule = "| --- |" + " --- |" * len(heads)
-        out += [
-            f"On {label}, % sustained holding of all objects ± 2 SE over seeds, every model under "
-            f"today's physics and test protocol; groups of k seeds: the range of the means of "
-            f"disjoint groups of consecutive seeds of the {seeds}:",
-            "",
-            "| framework | " + " | ".join(heads) + " |",
-            rule,
-        ]
-        for framework, f in run["frameworks"].items():
-            cells = [
-                _pct(o["frameworks"][framework]["success"]["all"])
-                if o and framework in o["frameworks"]
-                else "not evaluated"
-                for _, o in others
-            ]
-            cells.append(_pct(f["success"]["all"]))
-            for k in sizes:
-                means = 100 * np.array(rates[k][framework])
-                cells.append(f"{means.min():.1f}-{means.max():.1f}")
-            out.append(f"| {framework} | " + " | ".join(cells) + " |")
-        zero = _baseline(earlier, suite)
-        for z in (zero or {}).get("frameworks", {}).values():
-            cells = [_pct(z["success"]["all"])] * (len(others) + 1) + ["-"] * len(sizes)
-            out.append("| *zero action* | " + " | ".join(cells) + " |")
-        out += [
-            "",
-            f"The thesis's orderings on {label}: difference (points) and one-sided p paired over "
-            f"seeds; groups: how many find the {seeds} seeds' sign / p < {SIGNIFICANCE} "
-            "over seeds:",
-            "",
-            "| ordering (x > y) | " + " | ".join(heads) + " |",
-            rule,
-        ]
-        agreement = {k: report.group_agreement(table, k, SIGNIFICANCE) for k in sizes}
-        for t in run["t_tests"]:
-            pair = (t["x"], t["y"])
-            cells = []
-            for _, o in others:
-                found = [u for u in (o or {}).get("t_tests", []) if (u["x"], u["y"]) == pair]
-                cells.append(_ordering_cell(found[0] if found else None))
-            cells.append(_ordering_cell(t))
-            for k in sizes:
-                a = agreement[k][pair]
-                cells.append(f"{a['same_sign']} / {a['seeds_significant']}")
-            out.append(f"| {t['x']} > {t['y']} | " + " | ".join(cells) + " |")
-        out.append("")
-    return "\n".join(out).rstrip()
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("results", help="folder with eval-suite/ and eval-paper/")
-    parser.add_argument("document", help="markdown file with the marker block")
-    parser.add_argument("--headline", action="store_true", help="the README's short table")
+    parser.add_argument("results", help="folder with eval-suite/, eval-paper/, eval-fresh/")
+    parser.add_argument("document", help="the study's report, with the marker block")
+    parser.add_argument("--headline", action="store_true", help="the short form of the tables")
     parser.add_argument("--baselines", default=None, help="folder of the baselines' eval outputs")
     parser.add_argument("--block", default="", help="name of the marker block")
-    parser.add_argument("--attempts", action="store_true", help="the table of fix-* attempts")
-    parser.add_argument("--reference", default=None, help="eval.py output the attempts beat")
-    parser.add_argument(
-        "--physics-fix", action="store_true", help="results/physics-fix beside the committed"
-    )
-    parser.add_argument(
-        "--earlier", default=None, help="the 4- and 8-seed studies re-run today, beside RESULTS"
-    )
     parser.add_argument(
         "--per-case",
         action="store_true",
         help="also the standing cuboids and cylinders and success per error case and type",
     )
     args = parser.parse_args()
-    if args.attempts and not args.reference:
-        parser.error("--attempts needs --reference (an eval.py output folder)")
     base = args.baselines or os.path.join(
         os.path.dirname(os.path.normpath(args.results)), "baselines"
     )
@@ -605,16 +342,10 @@ def main() -> None:
     begin, end = BEGIN.replace(" -->", f"{suffix} -->"), END.replace(" -->", f"{suffix} -->")
     text = open(args.document).read()
     if begin not in text or end not in text:
-        raise SystemExit(f"{args.document} has no {begin} ... {end} block")
+        parser.error(f"{args.document} has no {begin} ... {end} block")
     head, rest = text.split(begin, 1)
     _, tail = rest.split(end, 1)
-    if args.physics_fix:
-        body = physics_fix(args.results)
-    elif args.earlier:
-        body = earlier_studies(args.results, args.earlier)
-    elif args.attempts:
-        body = attempts(args.results, args.reference, base)
-    elif args.headline:
+    if args.headline:
         body = headline(args.results, base)
     else:
         body = build(args.results, base, args.per_case)

@@ -1,4 +1,5 @@
-"""Analysis scripts of docs/RESULTS.md that compute figures from committed evaluations."""
+"""The analysis scripts (analysis/, and the squeezed study's in studies/squeezed-40/) on
+evaluations and models the tests make themselves."""
 
 import gzip
 import importlib.util
@@ -11,16 +12,15 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from mjxgrasp.evaluate import report
+from mjxgrasp.evaluate import export, report
 from mjxgrasp.evaluate.runner import TABLE_COLUMNS
+from mjxgrasp.train.config import StudyConfig
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(
-        name, os.path.join(ROOT, "analysis", f"{name}.py")
-    )
+def _script(name: str, folder: str = "analysis"):
+    spec = importlib.util.spec_from_file_location(name, os.path.join(ROOT, folder, f"{name}.py"))
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -101,65 +101,44 @@ def _eval_folder(folder, table: dict) -> None:
     report.write_summary_json(report.summarise(full), os.path.join(folder, "summary.json"))
 
 
-def test_earlier_studies_table_puts_the_seed_groups_beside_the_earlier_studies(tmp_path):
+def test_tables_read_a_gzipped_cases_file_as_the_plain_one(tmp_path):
     tables = _script("results_tables")
     rng = np.random.default_rng(5)
-    many = {"epsdelta-full": rng.uniform(0.8, 0.95, 8), "delta-full": rng.uniform(0.3, 0.5, 8)}
-    _eval_folder(tmp_path / "study" / "eval-suite", _table(rng, many, cases=48))
-    earlier = tmp_path / "earlier"
-    # the 4-seed study has only epsdelta-full; the 8-seed one is not evaluated on this suite
-    four = _table(rng, {"epsdelta-full": rng.uniform(0.2, 0.3, 4)}, cases=48)
-    _eval_folder(earlier / "cpu-study-suite", four)
-    zero = _table(rng, {"scripted": np.array([0.5])}, cases=48)
-    _eval_folder(earlier / "scripted-suite", zero)
-    # the study's cases gzipped, as study40.sh eval leaves a merge of 280 models
-    plain = tmp_path / "study" / "eval-suite" / "cases.csv"
+    rates = {"epsdelta-full": rng.uniform(0.8, 0.95, 4), "delta-full": rng.uniform(0.3, 0.5, 4)}
+    _eval_folder(tmp_path / "eval-suite", _table(rng, rates, cases=48))
+    # the cases gzipped, as study40.sh eval leaves a merge of 280 models
+    plain = tmp_path / "eval-suite" / "cases.csv"
     with open(plain, "rb") as src, gzip.open(f"{plain}.gz", "wb") as dst:
         shutil.copyfileobj(src, dst)
     rows_plain = tables._rows(str(plain.parent))
     plain.unlink()
     tables._rows.cache_clear()
     assert tables._rows(str(plain.parent)) == rows_plain
-    text = tables.earlier_studies(str(tmp_path / "study"), str(earlier), sizes=(4,))
-    assert "thesis's own" not in text  # no eval-paper: that suite is left out
-    rows = {line.split(" | ")[0]: line.split(" | ") for line in text.splitlines() if "|" in line}
-    held = report.read_cases_csv(f"{plain}.gz")
-
-    def seed_means(name):
-        mine = held["framework"] == name
-        return np.array(
-            [held["sustained_holding"][mine & (held["seed"] == s)].mean() for s in range(8)]
-        )
-
-    epsdelta, delta = seed_means("epsdelta-full"), seed_means("delta-full")
-    row = rows["| epsdelta-full"]
-    four_held = four["sustained_holding"]
-    assert row[1].startswith(f"{100 * four_held.mean():.1f} ± ")
-    assert row[2] == "not evaluated"
-    assert row[3].startswith(f"{100 * epsdelta.mean():.1f} ± ")
-    groups = sorted([100 * epsdelta[:4].mean(), 100 * epsdelta[4:].mean()])
-    assert row[4] == f"{groups[0]:.1f}-{groups[1]:.1f} |"
-    assert rows["| delta-full"][1] == "not evaluated"
-    zero_row = rows["| *zero action*"]
-    # one policy for every column of models, no seed groups
-    zero_held = f"{100 * zero['sustained_holding'].mean():.1f}"
-    assert [cell.split(" ±")[0] for cell in zero_row[1:4]] == [zero_held] * 3
-    assert zero_row[4] == "- |"
-    ordering = rows["| epsdelta-full > delta-full"]
-    p = stats.ttest_rel(epsdelta, delta, alternative="greater").pvalue
-    assert ordering[3] == f"{100 * (epsdelta - delta).mean():+.1f}, p {p:.2g}"
-    assert ordering[1] == "-"  # the 4-seed study had no delta-full to order against
-    halves = (slice(0, 4), slice(4, 8))
-    assert (epsdelta - delta).mean() > 0
-    same = sum((epsdelta - delta)[h].mean() > 0 for h in halves)
-    significant = sum(
-        stats.ttest_rel(epsdelta[h], delta[h], alternative="greater").pvalue < 0.01 for h in halves
-    )
-    assert (same, significant) == (2, 2)  # a 45-point gap: each 4-seed group finds it
-    assert ordering[4] == f"{same} / {significant} |"
+    assert len(rows_plain) == 2 * 4 * 48
 
 
-def test_readme_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
+def test_goal_lines_do_not_call_met_what_the_zero_action_holds_too(tmp_path):
+    """epsdelta-full above the thesis's sphere figure but below the zero action: not met."""
+    tables = _script("results_tables")
+    rng = np.random.default_rng(7)
+    _eval_folder(tmp_path / "eval-suite", _table(rng, {"epsdelta-full": [0.85] * 4}, cases=48))
+    zero = _table(rng, {"scripted": np.array([1.0])}, cases=48)
+    _eval_folder(tmp_path / "baselines" / "scripted-suite", zero)
+    with open(tmp_path / "eval-suite" / "summary.json") as handle:
+        run = json.load(handle)
+    with open(tmp_path / "baselines" / "scripted-suite" / "summary.json") as handle:
+        scripted = json.load(handle)
+    mean = run["frameworks"]["epsdelta-full"]["success"]["sphere"]["mean"]
+    assert 0.623 < mean < 1.0  # above the thesis's 62.3 %, below the zero action's 100 %
+    (sphere,) = [line for line in tables.goal_lines(run) if " sphere: " in line]
+    assert sphere.endswith(": met")
+    (sphere,) = [line for line in tables.goal_lines(run, scripted) if " sphere: " in line]
+    assert sphere.endswith("as is the zero action alone (100.0 %): not met")
+    text = tables.build(str(tmp_path), str(tmp_path / "baselines"))
+    assert sphere in text.splitlines()
+
+
+def test_suites_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
     tables = _script("results_tables")
     rng = np.random.default_rng(9)
     study, base = tmp_path / "study", tmp_path / "baselines"
@@ -192,25 +171,6 @@ def test_readme_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
         ]
     zero_cells = [cell.rstrip(" |") for cell in rows["| *zero action*"]]
     assert zero_cells == [f"{100 * held[s]['zero']:.1f}" for s in ("suite", "fresh")]
-
-
-def test_physics_fix_table_leaves_out_the_suites_nothing_was_re_run_on(tmp_path):
-    tables = _script("results_tables")
-    rng = np.random.default_rng(11)
-    fixed = _table(rng, {"epsdelta-full": rng.uniform(0.6, 0.9, 4)}, cases=48)
-    committed = _table(rng, {"epsdelta-full": rng.uniform(0.2, 0.4, 4)}, cases=48)
-    _eval_folder(tmp_path / "physics-fix" / "cpu-study-suite", fixed)
-    _eval_folder(tmp_path / "cpu-study" / "eval-suite", committed)
-    text = tables.physics_fix(str(tmp_path / "physics-fix"))
-    assert text.startswith("On the project's seeded 240 cases")
-    assert "thesis's own" not in text and "fresh" not in text  # nothing re-run on those
-    rows = [line.split(" | ") for line in text.splitlines() if line.startswith("| cpu-study")]
-    by_name = {row[0]: row for row in rows}
-    row = by_name["| cpu-study (thesis settings, 4 seeds)"]
-    assert row[5].startswith(f"{100 * fixed['sustained_holding'].mean():.1f} ± ")
-    assert row[6].startswith(f"{100 * committed['sustained_holding'].mean():.1f} ± ")
-    # a study of an evaluated suite that was not re-run is named, not dropped
-    assert by_name["| cpu-study-wrist (half wrist, 8 seeds)"][1] == "not evaluated yet"
 
 
 def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
@@ -255,14 +215,27 @@ def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
         ends.check(table, stage, classes, row)
 
 
+def _closing_export(out) -> str:
+    """One epsdelta-full model that closes every finger at full speed and keeps the wrist still
+    (zero weights, the head's bias only), saved under the default config."""
+    template = export._actor_template("epsdelta-full", (256, 256))
+    params = jax.tree_util.tree_map(lambda x: np.zeros((1, *x.shape), np.float32), template)
+    params["head"]["b"][0, 6:9] = 10.0  # tanh(10) = 1: the proximal commands' largest step
+    params["head"]["b"][0, 9:] = -5.0
+    config = StudyConfig(frameworks=("epsdelta-full",), seeds=1)
+    meta = {"study_config": config.to_dict(), "fingerprint": config.fingerprint()}
+    export.export_actors({"epsdelta-full": (np.array([0]), params)}, str(out), meta)
+    return str(out)
+
+
 def test_episode_ends_name_the_rule_that_ended_each_early_refinement(tmp_path):
-    """Committed models (results/study-40) on two cuboids that their seed 0 pushes out of the
-    grasp in refinement on the project's suite (rows 167 and 239) and a sphere it holds: the
-    re-run gives eval.py's episodes, and each early end is one of the env's two rules."""
+    """A model that closes its fingers throughout, on two cuboids of the project's suite where
+    that ends the refinement early (rows 167 and 239) and a sphere it holds: the re-run gives
+    eval.py's episodes, and each early end is one of the env's two rules."""
     from mjxgrasp.env import cases as case_lib
     from mjxgrasp.evaluate import cli
 
-    actors = os.path.join(ROOT, "results", "study-40", "eval-suite", "actors")
+    actors = _closing_export(tmp_path / "actors")
     suite = case_lib.load_cases(os.path.join(ROOT, "configs", "test_suite.csv"))
     picked = jax.tree_util.tree_map(lambda x: np.asarray(x)[[167, 239, 0]], suite)
     case_lib.save_cases(tmp_path / "cases.csv", picked)
@@ -289,7 +262,7 @@ def test_episode_ends_name_the_rule_that_ended_each_early_refinement(tmp_path):
 
 
 def test_reset_protocol_report_counts_each_kind_of_reset():
-    protocol = _script("reset_protocol")
+    protocol = _script("reset_protocol", os.path.join("studies", "squeezed-40"))
     cases = type("Cases", (), {"object_type": np.array([0, 0, 0, 0, 1, 2])})()
     outcome = {
         "held": np.array([True, False, False, True, True, False]),

@@ -6,7 +6,7 @@ baseline (the zero action: close until contact, scripted lift and hold) on them.
 success per type, then per equal-width bin of height, size (the cuboid's x and y sides, the
 cylinder's and sphere's diameter) and mass, and the objects that dropped. Usage:
 
-    .venv/bin/python analysis/zero_error_sweep.py [--objects 300] [--seed 20261219] [--bins 3]
+    .venv/bin/python studies/squeezed-40/zero_error_sweep.py [--objects 300] [--seed 20261219] [--bins 3]
         [--types box cylinder]
 """
 

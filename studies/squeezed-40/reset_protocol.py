@@ -13,9 +13,9 @@ does; analysis/episode_ends.py reads the joints). The protocols:
 - after (the defaults): 0.4 rad, up to 8 tries along varied approaches (ApproachVariation).
 
 With `--squeeze 0.2 0.3 ...` it instead sweeps the grip's squeeze under the after protocol (its
-retries as they are), the sweep behind the choice of 0.4 in docs/RESULTS.md.
+retries as they are), the sweep behind the choice of 0.4 (studies/squeezed-40/README.md).
 
-    .venv/bin/python analysis/reset_protocol.py [--fresh 777 ...] [--squeeze 0.2 0.3 ...]
+    .venv/bin/python studies/squeezed-40/reset_protocol.py [--fresh 777 ...] [--squeeze 0.2 0.3 ...]
 """
 
 from __future__ import annotations

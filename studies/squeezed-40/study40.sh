@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# Issue 19's 40-seed study end to end (docs/RESULTS.md, "The 40-seed study"):
-#   bash analysis/study40.sh part FRAMEWORK              # one framework x 40 seeds (resumes), then collected
-#   bash analysis/study40.sh part FRAMEWORK FIRST COUNT  # or its seeds FIRST .. FIRST+COUNT-1 only
-#   bash analysis/study40.sh status                      # which parts are collected
-#   bash analysis/study40.sh train                       # or the whole study as one run (resumes runs/NAME)
-#   bash analysis/study40.sh eval-part FRAMEWORK         # a collected part on the project's and the thesis's cases
-#   FRESH_SEED=<never used> bash analysis/study40.sh eval  # every model and the zero action on three suites
+# The squeezed-reset 40-seed study end to end (studies/squeezed-40/README.md):
+#   bash studies/squeezed-40/study40.sh part FRAMEWORK              # one framework x 40 seeds (resumes), then collected
+#   bash studies/squeezed-40/study40.sh part FRAMEWORK FIRST COUNT  # or its seeds FIRST .. FIRST+COUNT-1 only
+#   bash studies/squeezed-40/study40.sh status                      # which parts are collected
+#   bash studies/squeezed-40/study40.sh train                       # or the whole study as one run (resumes runs/NAME)
+#   bash studies/squeezed-40/study40.sh eval-part FRAMEWORK         # a collected part on the project's and the thesis's cases
+#   FRESH_SEED=<never used> bash studies/squeezed-40/study40.sh eval  # every model and the zero action on three suites
 # In parts: a CPU session here stops after 3 h, and its work tree (runs/, ignored) is not always
 # there for the next, while one framework's 40 models train in about 2 h (20 in 1 h: a seed range
 # trained apart holds the same models to float rounding, not bit for bit). A part trains
@@ -13,8 +13,8 @@
 # its actors (results/NAME/eval-suite/actors), gzipped episode logs and TensorBoard scalars
 # (results/NAME/training) for committing. The parts hold the models one run of the whole study
 # trains, bit for bit (tests/test_study.py::test_a_study_trained_in_parts_holds_the_same_models_as_one_run).
-# NAME (default study-40) names runs/NAME and results/NAME; CONFIG (default configs/long-run.toml:
-# the thesis's settings, chunked for a machine that stops) is the run's config file. eval writes
+# NAME (default study-40) names runs/NAME and results/NAME; CONFIG (default studies/squeezed-40/config.toml:
+# the squeezed reset, chunked for a machine that stops) is the run's config file. eval writes
 # results/NAME/eval-{suite,paper,fresh} and the zero action's results/NAME/baselines/scripted-{suite,
 # paper,fresh}; the fresh suite is drawn from FRESH_SEED (eval.py --suite-seed), a seed chosen after
 # the models are final. It evaluates the collected parts (eval.py --actors) where there are any,
@@ -24,20 +24,18 @@
 # evaluation of every framework, tests/test_eval.py); eval evaluates any part not yet done, and
 # refuses to draw the fresh suite before every part is collected (PARTIAL=1 overrides). The fresh
 # suite is evaluated a framework at a time too (results/NAME/eval-parts/fresh-SEED/FRAMEWORK), so a
-# stop loses one framework's evaluation at most: rerun eval with the same FRESH_SEED. It also
-# runs the 4- and 8-seed studies' models on the three suites (results/earlier-studies; for
-# NAME=study-40 only).
+# stop loses one framework's evaluation at most: rerun eval with the same FRESH_SEED.
 set -euo pipefail
 shopt -s nullglob
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 name=${NAME:-study-40}
-config=${CONFIG:-configs/long-run.toml}
+config=${CONFIG:-studies/squeezed-40/config.toml}
 run=runs/$name
 results=results/$name
 paper=../shared/reference/paper_test_cases.csv
 py=.venv/bin/python
 usage() {
-    echo "usage: bash analysis/study40.sh part FRAMEWORK [FIRST COUNT] | eval-part FRAMEWORK | status | train | eval" >&2
+    echo "usage: bash studies/squeezed-40/study40.sh part FRAMEWORK [FIRST COUNT] | eval-part FRAMEWORK | status | train | eval" >&2
     exit 2
 }
 # a collected part on the given suites (default: the project's suite and the thesis's cases;
@@ -110,7 +108,7 @@ eval)
     if $in_parts; then
         # the fresh suite is drawn once, for the final models: every part first (PARTIAL=1 skips)
         $py -m mjxgrasp.train.parts status "$results" --complete || [[ ${PARTIAL:-} == 1 ]] || {
-            echo "collect every part first (bash analysis/study40.sh part FRAMEWORK), or PARTIAL=1" >&2
+            echo "collect every part first (bash studies/squeezed-40/study40.sh part FRAMEWORK), or PARTIAL=1" >&2
             exit 2
         }
         # the fresh suite too, a framework at a time: a stop keeps the frameworks done (rerun to
@@ -146,11 +144,6 @@ eval)
     $py eval.py --policy scripted --out "$base/scripted-suite" --force --no-progress
     $py eval.py --policy scripted --cases "$paper" --out "$base/scripted-paper" --force --no-progress
     $py eval.py --policy scripted --suite-seed "$FRESH_SEED" --out "$base/scripted-fresh" --force --no-progress
-    # the 4- and 8-seed studies' models on the same three suites, for the comparison with the
-    # thesis-settings study (its fresh seed only: results/earlier-studies holds one fresh suite)
-    if [[ $name == study-40 ]]; then
-        FRESH_SEED=$FRESH_SEED OUT=results/earlier-studies PROTOCOL=current bash analysis/physics_fix_reeval.sh
-    fi
     ;;
 *)
     usage
