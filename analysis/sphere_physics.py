@@ -8,7 +8,7 @@ name and `field=value` overrides of `SceneConfig` (scene.*) or `EnvConfig` (env.
 
     .venv/bin/python analysis/sphere_physics.py [--cases FILE] [--variant NAME:k=v,k=v ...]
 
-Without --variant the built-in list below runs (docs/RESULTS.md, "Spheres").
+Without --variant the built-in list below runs (docs/RESULTS.md, "Spheres and the no-slip solver").
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 For each framework of an eval.py output: the (seed, case) trials it holds and the zero action
 drops ("won") and the reverse ("lost"), and the success per wrist-error case letter beside the
-zero action's (docs/RESULTS.md, "Where the goals are missed"). Usage:
+zero action's (a study report's "Where the goal is missed"). Usage:
 
     .venv/bin/python analysis/versus_scripted.py RESULTS/eval-suite BASELINES/scripted-suite
 """
