@@ -27,8 +27,9 @@ def test_scripted_grasp_holds(grasps):
     held = grasps["closed"]["held"]
     types = grasps["physics"].types
     # the 9.8 x 9.9 x 16.5 cm, 0.21 kg cuboid drops: the largest boxes of the training ranges
-    # are the zero action's one miss at zero error (1 of 300 in analysis/zero_error_sweep.py;
-    # the grip's 0.4 rad squeeze, issue 19: at 0.2 the 4.1 x 4.7 x 21.3 cm one dropped too)
+    # are the zero action's one miss at zero error (1 of 300 in
+    # studies/squeezed-40/zero_error_sweep.py; the grip's 0.4 rad squeeze, issue 19: at 0.2 the
+    # 4.1 x 4.7 x 21.3 cm one dropped too)
     assert held[types == 0].sum() >= 9
     assert held[types == 1].sum() >= 9
     assert held[types == 2].sum() >= 8
