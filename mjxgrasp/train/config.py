@@ -247,7 +247,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "chunk_iters": 5,
         "checkpoint_every": 1,
     },
-    # the CPU reproduction of issue 7: 7 frameworks x 4 seeds x 25,000 steps
+    # 7 frameworks x 4 seeds x 25,000 steps: a pilot, about 95 min on a 2-core CPU
     "cpu-study": {"frameworks": "all", "seeds": 4, "steps": 25_000},
     # the thesis's design: 7 frameworks x 40 seeds x 25,000 steps
     "study": {"frameworks": "all", "seeds": 40, "steps": 25_000},
