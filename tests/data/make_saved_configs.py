@@ -60,6 +60,21 @@ def build(commit: str) -> dict:
     return {"commit": commit, "configs": configs, "exports": exports}
 
 
+def dumps(fixture: dict) -> str:
+    """The fixture as JSON with one saved config and one actors folder per line."""
+
+    def line(value) -> str:
+        return json.dumps(value, sort_keys=True, separators=(",", ":"))
+
+    configs = ",\n".join(f"  {line(c)}" for c in fixture["configs"])
+    exports = ",\n".join(
+        f"  {json.dumps(folder)}: {line(files)}"
+        for folder, files in sorted(fixture["exports"].items())
+    )
+    commit = json.dumps(fixture["commit"])
+    return f'{{\n "commit": {commit},\n "configs": [\n{configs}\n ],\n "exports": {{\n{exports}\n }}\n}}\n'
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--commit", default=COMMIT)
@@ -67,8 +82,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     fixture = build(args.commit)
     with open(args.out, "w") as handle:
-        json.dump(fixture, handle, indent=1, sort_keys=True)
-        handle.write("\n")
+        handle.write(dumps(fixture))
     files = sum(len(v) for v in fixture["exports"].values())
     print(f"{args.out}: {files} model files, {len(fixture['configs'])} distinct configs")
 
