@@ -92,6 +92,15 @@ def _settings_apart_from_frameworks(config: StudyConfig) -> dict[str, Any]:
     return settings
 
 
+def progress(run_dir: str, config: StudyConfig | None = None) -> tuple[int, int]:
+    """(iterations its checkpoint holds, 0 without one; iterations the run trains) of the
+    run in `run_dir` (its config.json, or `config` where given)."""
+    config = config or load_run_config(run_dir)
+    checkpoint = os.path.join(run_dir, CHECKPOINT)
+    done = int(load_meta(checkpoint)["iterations_done"]) if os.path.isfile(checkpoint) else 0
+    return done, config.train_config().num_iters
+
+
 def collect(run_dir: str, results_dir: str) -> dict[str, Any]:
     """Copy a finished part's actors, logs, TensorBoard scalars and config into `results_dir`.
 
@@ -132,11 +141,9 @@ def collect(run_dir: str, results_dir: str) -> dict[str, Any]:
                     "a framework's parts must hold disjoint seed ranges"
                 )
             others.setdefault(framework, []).extend(their_seeds)
-    checkpoint = os.path.join(run_dir, CHECKPOINT)
-    if not os.path.isfile(checkpoint):
+    if not os.path.isfile(os.path.join(run_dir, CHECKPOINT)):
         raise FileNotFoundError(f"{run_dir} has no {CHECKPOINT}: it has not trained yet")
-    total = config.train_config().num_iters
-    done = int(load_meta(checkpoint)["iterations_done"])
+    done, total = progress(run_dir, config)
     if done != total:
         raise ValueError(
             f"{run_dir} has not finished: {done} of {total} iterations; continue it with "
