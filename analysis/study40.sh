@@ -3,6 +3,8 @@
 #   bash analysis/study40.sh part FRAMEWORK              # one framework x 40 seeds (resumes), then collected
 #   bash analysis/study40.sh part FRAMEWORK FIRST COUNT  # or its seeds FIRST .. FIRST+COUNT-1 only
 #   bash analysis/study40.sh status                      # which parts are collected
+#   bash analysis/study40.sh slurm [OPTIONS]             # the same parts as a Slurm job array
+#       (python -m mjxgrasp.cluster submit: docs/cluster.md; OPTIONS: its --partition, --time, ...)
 #   bash analysis/study40.sh train                       # or the whole study as one run (resumes runs/NAME)
 #   bash analysis/study40.sh eval-part FRAMEWORK         # a collected part on the project's and the thesis's cases
 #   FRESH_SEED=<never used> bash analysis/study40.sh eval  # every model and the zero action on three suites
@@ -37,7 +39,7 @@ results=results/$name
 paper=../shared/reference/paper_test_cases.csv
 py=.venv/bin/python
 usage() {
-    echo "usage: bash analysis/study40.sh part FRAMEWORK [FIRST COUNT] | eval-part FRAMEWORK | status | train | eval" >&2
+    echo "usage: bash analysis/study40.sh part FRAMEWORK [FIRST COUNT] | eval-part FRAMEWORK | status | train | eval | slurm [OPTIONS]" >&2
     exit 2
 }
 # a collected part on the given suites (default: the project's suite and the thesis's cases;
@@ -90,6 +92,13 @@ eval-part)
     ;;
 status)
     $py -m mjxgrasp.train.parts status "$results"
+    ;;
+slurm)
+    # one task per framework (its 40 models bit for bit as one run), collected into results/NAME
+    # and evaluated on the project's suite and the thesis's cases by the job after the array
+    $py -m mjxgrasp.cluster submit --out "runs/$name-slurm" --name "$name" --config "$config" \
+        --frameworks all --seeds 40 --seeds-per-task 40 --results "$results" \
+        --suite suite --suite "$paper" "${@:2}"
     ;;
 train)
     resume=()
