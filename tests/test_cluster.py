@@ -31,7 +31,7 @@ physics = "c"
 [sac]
 gradient_steps = 4
 """
-DEADLINE_S = 360
+DEADLINE_S = 840  # a bound against hangs; about 4 min on 2 idle cores
 
 
 @pytest.fixture(scope="module")
@@ -214,7 +214,7 @@ def test_a_study_on_slurm_survives_a_failed_and_a_stopped_task(cluster, tmp_path
     interrupted = re.search(r"interrupted: checkpoint of iteration (\d)/4", task_log)
     assert interrupted and int(interrupted[1]) < 4, task_log
     assert re.search(
-        rf"task {array}_1 stopped with a checkpoint \(exit 1[34][03]\): requeued", task_log
+        rf"task {array}_1 stopped with a checkpoint \(exit (130|143)\): requeued", task_log
     )
     assert f"task {array}_1, restart 1" in task_log
     capsys.readouterr()
