@@ -42,13 +42,14 @@ def _part_config(config, part: plan.Part):
     )
 
 
-def _exit_record(study: dict[str, Any], part: plan.Part) -> tuple[int, str] | None:
-    """(exit code, task) of the part's last task to end, from RUN/tasks/NAME.exit."""
+def _exit_record(study: dict[str, Any], part: plan.Part) -> tuple[int, bool] | None:
+    """(exit code, whether the task requeued itself) of the part's last task to end, from
+    RUN/tasks/NAME.exit (train.sbatch writes it)."""
     path = os.path.join(study["run"], "tasks", f"{part.name}.exit")
     try:
         with open(path) as handle:
-            code, task = handle.read().split()[:2]
-        return int(code), task
+            code, _, then = handle.read().split()[:3]
+        return int(code), then == "requeued"
     except (FileNotFoundError, ValueError):
         return None
 
@@ -84,7 +85,7 @@ def part_states(study: dict[str, Any]) -> list[dict[str, Any]]:
             state, detail = "done", "run folder"
         elif array is None:
             state, detail = "not submitted", ""
-        elif ended is not None and ended[0] in plan.STOPPED_CODES:
+        elif ended is not None and ended[1]:
             state, detail = "requeued", f"stopped with a checkpoint (exit {ended[0]})"
         elif ended is not None:
             state, detail = "failed", f"exit {ended[0]}"

@@ -183,11 +183,21 @@ while :; do
     code=$?
     [[ -n $stopping ]] || break
 done
-mkdir -p {shlex.quote(run)}/tasks
-echo "$code $task $(date -u +%FT%TZ)" >{shlex.quote(run)}/tasks/"$part".exit
+outcome=ended
 if ((code == 143 || code == 130)); then
+    # requeued unless the job itself ends: a scancel without --signal, a time limit reached, a
+    # preemption (which Slurm requeues itself where the partition says so)
+    state=$(scontrol show job -o "$task" 2>/dev/null | grep -o 'JobState=[A-Z_]*' | head -n 1)
+    [[ $state == JobState=RUNNING ]] && outcome=requeued
+fi
+mkdir -p {shlex.quote(run)}/tasks
+echo "$code $task $outcome $(date -u +%FT%TZ)" >{shlex.quote(run)}/tasks/"$part".exit
+if [[ $outcome == requeued ]]; then
     echo "$(date -u +%FT%TZ) task $task stopped with a checkpoint (exit $code): requeued"
     scontrol requeue "$task" && exit 0
+elif ((code == 143 || code == 130)); then
+    echo "$(date -u +%FT%TZ) task $task stopped with a checkpoint (exit $code) as the job ends" \\
+        "(${{state:-JobState unknown}}): not requeued; python -m mjxgrasp.cluster rerun resumes it"
 fi
 exit "$code"
 """
