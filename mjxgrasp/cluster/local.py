@@ -202,7 +202,14 @@ class LocalCluster:
             time.sleep(0.2)
 
     def stop(self, timeout_s: float = 20.0) -> None:
-        """End the daemons this cluster started (SIGTERM, then SIGKILL), slurmd first."""
+        """Cancel this cluster's jobs (so no task outlives it), then end the daemons it started
+        (SIGTERM, then SIGKILL), slurmd first."""
+        controller = self.pids().get("slurmctld")
+        if controller is not None and _alive(controller) and self._query(["squeue", "-h"]):
+            self._query(["scancel", f"--user={getpass.getuser()}"])
+            deadline = time.monotonic() + timeout_s
+            while self._query(["squeue", "-h"]) and time.monotonic() < deadline:
+                time.sleep(0.2)
         for daemon in reversed(DAEMONS):
             pid = self.pids().get(daemon)
             if pid is None:
@@ -212,6 +219,8 @@ class LocalCluster:
 
 
 def _alive(pid: int) -> bool:
+    if pid <= 0:  # never a process group or every process
+        return False
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
