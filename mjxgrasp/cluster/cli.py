@@ -139,9 +139,15 @@ def print_status(study: dict[str, Any], rows: list[dict[str, Any]]) -> None:
     if study["submissions"]:
         last = study["submissions"][-1]
         collect = last.get("collect")
-        state = slurm.job_state(collect) if collect else None
-        shown = f"{state[0]} ({state[1]})" if state else "not known to Slurm"
-        print(f"collect job {collect}: {shown}")
+        if collect is None:
+            print(
+                "collect job: not submitted (python -m mjxgrasp.cluster collect "
+                f"{study['run']} once every part is done)"
+            )
+        else:
+            state = slurm.job_state(collect)
+            shown = f"{state[0]} ({state[1]})" if state else "not known to Slurm"
+            print(f"collect job {collect}: {shown}")
     width = max(len(row["part"]) for row in rows)
     print(f"{'part':<{width}}  {'task':<10} {'state':<13} {'iterations':<10} detail")
     for row in rows:
@@ -167,17 +173,18 @@ def _submit(study: dict[str, Any], tasks: list[int], after: list[str]) -> dict[s
     every = list(range(len(study["parts"])))
     array_args = [] if tasks == every else [f"--array={','.join(map(str, tasks))}"]
     array = slurm.sbatch(train, array_args)
-    dependency = ":".join([array, *after])
-    collect = slurm.sbatch(
-        os.path.join(study["run"], plan.COLLECT_SCRIPT), [f"--dependency=afterok:{dependency}"]
-    )
     submission = {
         "array": array,
         "tasks": tasks,
-        "collect": collect,
+        "collect": None,
         "submitted": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     study["submissions"].append(submission)
+    plan.save(study)  # the array is recorded even if the collect job cannot be submitted
+    dependency = ":".join([array, *after])
+    submission["collect"] = slurm.sbatch(
+        os.path.join(study["run"], plan.COLLECT_SCRIPT), [f"--dependency=afterok:{dependency}"]
+    )
     plan.save(study)
     return submission
 
@@ -227,7 +234,7 @@ def cmd_submit(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         }
         plan.check_slurm_options(options)
         name = args.name or os.path.basename(run)
-        if not plan._NAME.fullmatch(name):
+        if not plan.NAME.fullmatch(name):
             raise ValueError(f"--name {name!r}: must be letters, digits and _.+- only")
     except (ValueError, FileNotFoundError) as error:
         parser.error(str(error))
@@ -303,8 +310,9 @@ def cmd_rerun(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     ]
     last = study["submissions"][-1] if study["submissions"] else None
     try:
-        if last and last.get("collect") and slurm.job_state(last["collect"]):
-            state = slurm.job_state(last["collect"])[0]
+        waiting = slurm.job_state(last["collect"]) if last and last.get("collect") else None
+        if waiting:
+            state = waiting[0]
             if state in _WAITING:
                 slurm.scancel(last["collect"])
                 print(

@@ -79,9 +79,9 @@ def parse_suite(value: str) -> dict[str, Any]:
 
 
 # Slurm options: a time as Slurm writes it, a memory size, a partition/account name
-_TIME = re.compile(r"(\d+-)?\d+(:\d+){0,2}|\d+-\d+(:\d+)?")
+_TIME = re.compile(r"(\d+-)?\d+(:\d+){0,2}")
 _MEMORY = re.compile(r"\d+[KMGT]?")
-_NAME = re.compile(r"[A-Za-z0-9_.+-]+")
+NAME = re.compile(r"[A-Za-z0-9_.+-]+")
 
 
 def check_slurm_options(options: dict[str, Any]) -> None:
@@ -95,7 +95,7 @@ def check_slurm_options(options: dict[str, Any]) -> None:
         raise ValueError(f"--mem {options['mem']!r}: must be a size such as 16G or 4000M")
     for key in ("partition", "account"):
         value = options.get(key)
-        if value is not None and not _NAME.fullmatch(value):
+        if value is not None and not NAME.fullmatch(value):
             raise ValueError(f"--{key} {value!r}: must be a name (letters, digits, _.+-)")
     for key, low in (("cpus", 1), ("gpus", 0), ("signal_s", 1)):
         value = options[key]
