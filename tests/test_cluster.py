@@ -384,3 +384,22 @@ def test_collect_refuses_missing_unfinished_and_other_settings_parts_by_name(tmp
     assert not (run / "results").exists()
     assert cli.main(["collect", str(tmp_path / "nowhere")]) == 2
     assert "holds no study (study.json)" in capsys.readouterr().err
+
+
+def test_slurm_records_read_as_part_states():
+    """Array task ranges as scontrol prints them, and Slurm's job states as a part's."""
+    assert slurm._task_ids("3") == [3]
+    assert slurm._task_ids("0-2,5%2") == [0, 1, 2, 5]
+
+    def state(slurm_state, restarts=0, finished=False, exit=""):
+        record = {"state": slurm_state, "reason": "None", "restarts": restarts, "exit": exit}
+        return cli._from_slurm(record, finished)[0]
+
+    assert state("PENDING") == "pending"
+    assert state("PENDING", restarts=1) == "requeued"
+    assert state("REQUEUED") == "requeued"
+    assert state("RUNNING", restarts=2) == "running"
+    assert state("COMPLETED", finished=True) == "done"
+    assert state("COMPLETED") == "failed"  # exited 0 short of its iterations
+    for ended in ("FAILED", "TIMEOUT", "CANCELLED", "OUT_OF_MEMORY", "NODE_FAIL"):
+        assert state(ended, exit="1:0") == "failed"
