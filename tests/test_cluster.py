@@ -31,7 +31,7 @@ physics = "c"
 [sac]
 gradient_steps = 4
 """
-DEADLINE_S = 840  # a bound against hangs; about 4 min on 2 idle cores
+DEADLINE_S = 840  # a bound against hangs: the test took 7-9 min on 2 cores shared 5 ways
 
 
 @pytest.fixture(scope="module")
