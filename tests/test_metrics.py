@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import itertools
+import os
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -14,6 +18,8 @@ from scipy.spatial import ConvexHull, QhullError
 import mjxgrasp.metrics as M
 from mjxgrasp.metrics import hull, linalg
 from mjxgrasp.metrics.cones import torque_primitives
+
+ROOT = Path(__file__).resolve().parents[1]
 
 # ---------------------------------------------------------------- numpy reference
 
@@ -355,44 +361,110 @@ def test_delta_task_has_no_lapack_call():
 # ---------------------------------------------------------------- jit, vmap, grad, x64
 
 
-def test_gradients_finite_on_random_and_degenerate_inputs():
-    rng = np.random.default_rng(6)
-    pos, nrm, com, mask, forces = random_grasp(rng, c=4, n_active=4)
-    w = jnp.asarray([[0, 0, 2.9, 0, 0, 0]])
-    cases = [(pos, nrm, mask, forces)]
-    cases.append((pos, nrm, np.zeros(4, bool), forces))  # no contact
-    cases.append((pos, nrm, np.arange(4) < 1, forces))  # one contact
-    cases.append(
-        (np.concatenate([pos[:2], pos[:2]]), np.concatenate([nrm[:2], nrm[:2]]), mask, forces)
-    )
-    cases.append((pos, nrm, mask, np.zeros((4, 3))))  # zero forces
-    fns = {
+W_LIFT = np.array([[0, 0, 2.9, 0, 0, 0]])
+
+
+def _metric_fns(com, wrench_contacts=None):
+    """Every differentiable metric as f(positions, normals, forces, mask) -> scalar."""
+    com = jnp.asarray(com)
+    w = jnp.asarray(W_LIFT, com.dtype)
+    k = wrench_contacts
+    return {
         "eps_f": lambda p, n, f, m: M.epsilon_force(n, m),
-        "eps_tau": lambda p, n, f, m: M.epsilon_torque(p, n, jnp.asarray(com, jnp.float32), m),
+        "eps_tau": lambda p, n, f, m: M.epsilon_torque(p, n, com, m),
+        # eps_w enumerates 6-point subsets: a few contacts keep its compile short
+        "eps_w": lambda p, n, f, m: M.epsilon_wrench(p[:k], n[:k], com, m[:k]),
         "delta_cur": lambda p, n, f, m: M.delta_cur(f, n, m),
-        "delta_task": lambda p, n, f, m: M.delta_task(f, p, n, jnp.asarray(com, jnp.float32), m, w),
+        "delta_task": lambda p, n, f, m: M.delta_task(f, p, n, com, m, w),
+        "margins": lambda p, n, f, m: jnp.sum(M.tangential_margins(f, n) * m),
+        "grasp_matrix": lambda p, n, f, m: jnp.sum(M.grasp_matrix(p, n, com, m) ** 2),
     }
-    # One jit per function, all cases in one vmapped call (same shapes): few compilations.
-    p, n, m, f = (np.stack(x) for x in zip(*cases, strict=True))
+
+
+def degenerate_gradient_cases(rng, c=5):
+    """Full, masked, single-contact, empty, padded (masked slots zeroed), coincident-contact,
+    zero-force and zero-lever-arm (positions along the normals about com 0) grasps."""
+    pos, nrm, com, mask, forces = random_grasp(rng, c=c, n_active=c)
+    half = np.arange(c) % 2 == 0
+    same = np.arange(c) // 2  # contacts 0 and 1 coincide, 2 and 3, ...
+    cases = {
+        "full": (pos, nrm, mask, forces),
+        "masked": (pos, nrm, half, forces),
+        "single": (pos, nrm, np.arange(c) < 1, forces),
+        "empty": (pos, nrm, np.zeros(c, bool), forces),
+        "padded": (pos * half[:, None], nrm * half[:, None], half, forces * half[:, None]),
+        "coincident": (pos[same], nrm[same], mask, forces),
+        "zero_force": (pos, nrm, mask, np.zeros((c, 3))),
+    }
+    # the torque cones' apexes vanish when the lever arm is along the normal
+    lever = 0.04 * nrm - com
+    cases["lever_along_normal"] = (lever, nrm, half, forces)
+    return com, cases
+
+
+def test_gradients_finite_on_masked_single_empty_padded_coincident_grasps():
+    rng = np.random.default_rng(6)
+    com, cases = degenerate_gradient_cases(rng)
+    names = list(cases)
+    p, n, m, f = (np.stack([cases[k][i] for k in names]) for i in (0, 1, 2, 3))
     p, n, f, m = f32(p, n, f, m)
-    for name, fn in fns.items():
+    # One jit per metric, all cases in one vmapped call (same shapes): few compilations.
+    for metric, fn in _metric_fns(com.astype(np.float32), wrench_contacts=3).items():
         grads = jax.jit(jax.vmap(jax.grad(fn, argnums=(0, 1, 2))))(p, n, f, m)
-        for g in grads:
-            assert np.all(np.isfinite(np.asarray(g))), name
+        for arg, g in zip(("positions", "normals", "forces"), grads, strict=True):
+            g = np.asarray(g)
+            bad = [names[i] for i in range(len(names)) if not np.all(np.isfinite(g[i]))]
+            assert not bad, f"{metric}: d/d{arg} not finite on {bad}"
+            # masked-out slots do not move the metric
+            for i in range(len(names)):
+                assert np.all(g[i][~np.asarray(m[i])] == 0), (metric, arg, names[i])
 
 
-def test_gradient_of_eps_f_matches_finite_difference():
-    n = np.array([[1.0, 0.1, 0.05], [-1.0, 0.2, 0.0], [0.1, -1.0, 0.3]])
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    m = jnp.ones(3, bool)
-    f = lambda x: M.epsilon_force(x, m)  # noqa: E731
+def test_directional_derivatives_match_finite_differences_in_float64():
+    rng = np.random.default_rng(11)
     with jax.enable_x64(True):
-        x = jnp.asarray(n, jnp.float64)
-        g = np.asarray(jax.grad(f)(x))
-        d = np.zeros_like(n)
-        d[0, 1] = 1e-6
-        fd = (float(f(x + d)) - float(f(x - d))) / 2e-6
-        assert abs(g[0, 1] - fd) < 1e-5
+        for trial in range(2):
+            pos, nrm, com, mask, forces = random_grasp(rng, c=4, n_active=4)
+            x = [jnp.asarray(v) for v in (pos, nrm, forces)]
+            mk = jnp.asarray(mask)
+            for metric, fn in _metric_fns(com, wrench_contacts=3).items():
+                value = float(fn(*x, mk))
+                if metric.startswith("eps") and value <= 0:
+                    continue  # flat at 0 outside the hull
+                grads = jax.grad(fn, argnums=(0, 1, 2))(*x, mk)
+                dirs = [jnp.asarray(rng.normal(size=v.shape)) for v in x]
+                slope = sum(float(jnp.sum(g * d)) for g, d in zip(grads, dirs, strict=True))
+                h = 1e-6
+                plus = fn(*[v + h * d for v, d in zip(x, dirs, strict=True)], mk)
+                minus = fn(*[v - h * d for v, d in zip(x, dirs, strict=True)], mk)
+                fd = (float(plus) - float(minus)) / (2 * h)
+                assert abs(slope - fd) <= 1e-5 * max(1.0, abs(fd)), (metric, trial, slope, fd)
+
+
+def test_eps_tau_gradient_finite_at_the_default_xla_level():
+    # The tests run XLA CPU at optimisation level 0 (conftest); a gradient that overflowed in a
+    # near-degenerate candidate plane showed NaN only at the default level, so run there.
+    script = """
+import jax, jax.numpy as jnp
+from mjxgrasp.metrics import epsilon_force, epsilon_torque
+kn, km = jax.random.split(jax.random.key(0))
+n = jax.random.normal(kn, (256, 7, 3))
+n = n / jnp.linalg.norm(n, axis=-1, keepdims=True)
+p, com = 0.04 * n, jnp.zeros((256, 3))
+mask = jax.random.bernoulli(km, 0.7, (256, 7))
+g = jax.vmap(jax.grad(epsilon_torque, argnums=(0, 1, 2)))(p, n, com, mask)
+g = g + (jax.vmap(jax.grad(epsilon_force))(n, mask),)
+print(sum(int((~jnp.isfinite(x.reshape(256, -1)).all(1)).sum()) for x in g))
+"""
+    env = dict(os.environ)
+    flags = env.get("XLA_FLAGS", "").replace("--xla_backend_optimization_level=0", "")
+    env["XLA_FLAGS"] = flags.strip()
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).strip(os.pathsep)
+    out = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split()[-1] == "0", out.stdout
 
 
 def test_float64_under_x64_matches_qhull_tightly():

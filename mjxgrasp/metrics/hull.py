@@ -107,10 +107,10 @@ def _wedge_tables(dim: int):
             rows_w.append(iw)
             rows_v.append(iv)
             rows_sign.append(sg)
-        tables.append((np.array(rows_w), np.array(rows_v), np.array(rows_sign)))
+        tables.append((np.array(rows_w, np.int32), np.array(rows_v, np.int32), np.array(rows_sign)))
     # Normal n_j = (-1)^(dim-1-j) * w_{dim-1}[all but j].
     last = {s: i for i, s in enumerate(itertools.combinations(range(dim), dim - 1))}
-    idx = np.array([last[tuple(x for x in range(dim) if x != j)] for j in range(dim)])
+    idx = np.array([last[tuple(x for x in range(dim) if x != j)] for j in range(dim)], np.int32)
     sign = np.array([(-1.0) ** (dim - 1 - j) for j in range(dim)])
     return tables, idx, sign
 
@@ -238,39 +238,38 @@ def _cone_support(u, axes, m):
 
 
 def _plane_group(p1, p2, p3, axes, m, scale):
-    """Smallest facet offset over the planes through the points p1[t], p2[t], p3[t].
+    """Best facet over the planes through the points p1[t], p2[t], p3[t]: (value, t, plus).
 
     p1, p2, p3: (x, y, z) component arrays of one flat shape (T,), so the whole evaluation is
-    one fused loop over T. Returns the min over both sides of the planes whose own points attain
-    the support (a facet, up to REL_TOL), inf if none. The value is the support h(u) (an upper
-    bound for every direction); its gradient is that of the plane's own offset, i.e. of the
-    facet's points.
+    one fused loop over T. The value is the min over both sides of the planes whose own points
+    attain the support (a facet, up to REL_TOL), inf if none: the support h(u), an upper bound
+    for every direction. ``plus`` says which side. No gradient: the caller passes constants and
+    differentiates the chosen plane alone (a near-degenerate candidate's rsqrt overflows, and
+    its zero cotangent times inf is NaN).
     """
     e1 = [b - a for a, b in zip(p1, p2, strict=True)]
     e2 = [c - a for a, c in zip(p1, p3, strict=True)]
-    n = [
-        e1[1] * e2[2] - e1[2] * e2[1],
-        e1[2] * e2[0] - e1[0] * e2[2],
-        e1[0] * e2[1] - e1[1] * e2[0],
-    ]
+    n = _cross_components(e1, e2)
     nsq = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
     ok = nsq > (1e-12 * scale**2) ** 2
     inv = jax.lax.rsqrt(jnp.where(ok, nsq, 1.0))
     own = (n[0] * p1[0] + n[1] * p1[1] + n[2] * p1[2]) * inv
-    u = [jax.lax.stop_gradient(x * inv) for x in n]
+    u = [x * inv for x in n]
     hi, lo = _cone_support(u, axes, m)
-    own_sg = jax.lax.stop_gradient(own)
     tol = REL_TOL * scale
-    d_own = own - own_sg  # 0 in value; carries the facet's gradient
-    v_hi = jnp.where(ok & (own_sg >= hi - tol), hi + d_own, jnp.inf)
-    v_lo = jnp.where(ok & (own_sg <= lo + tol), -lo - d_own, jnp.inf)
-    return _min_all(jnp.minimum(v_hi, v_lo))
+    v_hi = jnp.where(ok & (own >= hi - tol), hi, jnp.inf)
+    v_lo = jnp.where(ok & (own <= lo + tol), -lo, jnp.inf)
+    val = jnp.minimum(v_hi, v_lo)
+    best = jnp.argmin(val)
+    return val[best], best, v_hi[best] <= v_lo[best]
 
 
-def _min_all(v):
-    """min of a flat array as v[argmin] (the gradient goes to one entry; on XLA CPU as fast as
-    or slightly faster than a plain min reduction, which splits the producer into two loops)."""
-    return v[jnp.argmin(v)]
+def _cross_components(a, b):
+    return [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 
 
 def _flat(x, shape):
@@ -296,43 +295,85 @@ def cone_inradius(
     apex, b, c = (jnp.where(mask[:, None], x, x[first]) for x in (apex, b, c))
     pts = apex[:, None] + cphi[:, None] * b[:, None] + sphi[:, None] * c[:, None]  # (C, m, 3)
     scale = _scale(pts.reshape(-1, 3), jnp.ones(n_c * m, bool))
-    axes = [
-        [[x[i][k] for k in range(3)] for i in range(n_c)]
-        for x in jax.lax.stop_gradient((apex, b, c))
-    ]
+    # The facet is chosen on constants; only its own plane is differentiated (below).
+    sg = jax.lax.stop_gradient
+    axes = [[[x[i][k] for k in range(3)] for i in range(n_c)] for x in sg((apex, b, c))]
     # Component arrays (C, m): every candidate set below is a flat broadcast of these.
-    xs = [pts[..., k] for k in range(3)]
+    xs = [sg(pts[..., k]) for k in range(3)]
     nx = [jnp.roll(x, -1, axis=1) for x in xs]
     # Each polygon's own plane (vertices 0, 1, 2), then edge (j, j+1) of contact l with every
-    # point of every other contact.
-    val = _plane_group(
-        [x[:, 0] for x in xs], [x[:, 1] for x in xs], [x[:, 2] for x in xs], axes, m, scale
-    )
+    # point of every other contact, then one point each of three contacts.
+    groups = [
+        _plane_group(
+            [x[:, 0] for x in xs], [x[:, 1] for x in xs], [x[:, 2] for x in xs], axes, m, scale
+        )
+    ]
     if n_c >= 2:
         others = np.array([[k for k in range(n_c) if k != i] for i in range(n_c)])
         shape = (n_c, m, n_c - 1, m)
-        v2 = _plane_group(
-            [_flat(x[:, :, None, None], shape) for x in xs],
-            [_flat(x[:, :, None, None], shape) for x in nx],
-            [_flat(x[others][:, None], shape) for x in xs],
-            axes,
-            m,
-            scale,
+        groups.append(
+            _plane_group(
+                [_flat(x[:, :, None, None], shape) for x in xs],
+                [_flat(x[:, :, None, None], shape) for x in nx],
+                [_flat(x[others][:, None], shape) for x in xs],
+                axes,
+                m,
+                scale,
+            )
         )
-        val = jnp.minimum(val, v2)
     if n_c >= 3:
         t = subsets(n_c, 3)
         shape = (t.shape[0], m, m, m)
         q = [[x[t[:, i]] for x in xs] for i in range(3)]  # 3 x (x, y, z) x (T, m)
-        v3 = _plane_group(
-            [_flat(x[:, :, None, None], shape) for x in q[0]],
-            [_flat(x[:, None, :, None], shape) for x in q[1]],
-            [_flat(x[:, None, None, :], shape) for x in q[2]],
-            axes,
-            m,
-            scale,
+        groups.append(
+            _plane_group(
+                [_flat(x[:, :, None, None], shape) for x in q[0]],
+                [_flat(x[:, None, :, None], shape) for x in q[1]],
+                [_flat(x[:, None, None, :], shape) for x in q[2]],
+                axes,
+                m,
+                scale,
+            )
         )
-        val = jnp.minimum(val, v3)
+    vals, bests, pluses = (jnp.stack(x) for x in zip(*groups, strict=True))
+    g = jnp.argmin(vals)
+    val, plus = vals[g], pluses[g]
     # inf: no facet at all (every point on one line or at one spot).
     inside = (val > REL_TOL * scale) & (val < jnp.inf)
-    return jnp.where(inside, val, 0.0), inside
+    # The chosen plane's three points, from static tables of flat point indices per group.
+    tables = _cone_plane_points(n_c, m)
+    offsets = jnp.asarray(np.cumsum([0] + [tb.shape[0] for tb in tables[:-1]]), jnp.int32)
+    row = jnp.asarray(np.concatenate(tables))[offsets[g] + bests[g].astype(jnp.int32)]
+    p1, p2, p3 = (pts.reshape(-1, 3)[row[i]] for i in range(3))
+    n = _cross_components(list(p2 - p1), list(p3 - p1))
+    nsq = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
+    nsq = jnp.where(inside, nsq, 1.0)
+    own = (n[0] * p1[0] + n[1] * p1[1] + n[2] * p1[2]) * jax.lax.rsqrt(nsq)
+    own = jnp.where(plus, own, -own)
+    # Value: the support h(u) found above; gradient: that of the facet's own offset.
+    eps = sg(val) + (own - sg(own))
+    return jnp.where(inside, eps, 0.0), inside
+
+
+@functools.cache
+def _cone_plane_points(n_c: int, m: int) -> tuple[np.ndarray, ...]:
+    """Per candidate group of :func:`cone_inradius`, the flat indices l m + j of each plane's
+    three points, (T_group, 3) in the group's candidate order."""
+    l_, j = np.arange(n_c)[:, None], np.arange(m)[None, :]
+    tables = [np.stack([np.arange(n_c) * m + k for k in range(3)], 1)]
+    if n_c >= 2:
+        others = np.array([[k for k in range(n_c) if k != i] for i in range(n_c)])
+        shape = (n_c, m, n_c - 1, m)
+        p1 = np.broadcast_to((l_ * m + j)[:, :, None, None], shape)
+        p2 = np.broadcast_to((l_ * m + (j + 1) % m)[:, :, None, None], shape)
+        p3 = np.broadcast_to((others * m)[:, None, :, None] + np.arange(m), shape)
+        tables.append(np.stack([p1.reshape(-1), p2.reshape(-1), p3.reshape(-1)], 1))
+    if n_c >= 3:
+        t = subsets(n_c, 3)
+        shape = (t.shape[0], m, m, m)
+        ar = np.arange(m)
+        p1 = np.broadcast_to((t[:, 0, None] * m + ar)[:, :, None, None], shape)
+        p2 = np.broadcast_to((t[:, 1, None] * m + ar)[:, None, :, None], shape)
+        p3 = np.broadcast_to((t[:, 2, None] * m + ar)[:, None, None, :], shape)
+        tables.append(np.stack([p1.reshape(-1), p2.reshape(-1), p3.reshape(-1)], 1))
+    return tuple(x.astype(np.int32) for x in tables)
