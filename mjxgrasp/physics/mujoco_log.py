@@ -34,9 +34,11 @@ class WarningCount:
 @contextmanager
 def mujoco_log_to(path: str | os.PathLike) -> Iterator[WarningCount]:
     """Inside the block MuJoCo logs to `path` only (not the terminal, not MUJOCO_LOG.TXT); the
-    previous settings come back after it. Yields a WarningCount filled in on exit."""
+    previous settings come back after it. `path` exists from the start (empty without warnings).
+    Yields a WarningCount filled in on exit."""
     path = os.path.abspath(os.fspath(path))
     os.makedirs(os.path.dirname(path), exist_ok=True)
+    open(path, "a").close()  # always there: an empty log says no warnings, not a lost file
     config = mujoco.MjLogConfig.get()
     before = (config.logfile, config.logto_console, config.logto_file)
     config.logfile, config.logto_console, config.logto_file = path, False, True

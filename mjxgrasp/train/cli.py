@@ -7,6 +7,7 @@ import dataclasses
 import os
 import sys
 
+from mjxgrasp.outdir import out_folder_problem
 from mjxgrasp.physics import BACKEND_HELP, BACKENDS
 from mjxgrasp.text import counted
 from mjxgrasp.train.config import (
@@ -18,7 +19,7 @@ from mjxgrasp.train.config import (
     preset,
 )
 from mjxgrasp.train.frameworks import FRAMEWORKS, GROUPS
-from mjxgrasp.train.study import run_study
+from mjxgrasp.train.study import CHECKPOINT, StopRequested, run_study
 
 DEFAULTS = StudyConfig()
 
@@ -39,7 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
             "learning_starts, train_freq, reset_pool, buffer_size and the sections [env], "
             "[env.scene], [env.rewards], [env.bounds], [env.ranges], [sac]; configs/study.toml "
             "lists every one with its default and meaning. --resume continues the run in --out "
-            "from its config.json."
+            "from its config.json. Exit status: 0 done; 2 a bad argument, config or --out "
+            "(nothing built); 130 stopped by Ctrl-C, 143 stopped by SIGTERM (a scheduler's "
+            "stop), both after the running chunk, with a checkpoint to --resume from."
         ),
     )
     parser.add_argument(
@@ -113,10 +116,45 @@ def config_from_args(args: argparse.Namespace, argv: list[str]) -> StudyConfig:
     return config
 
 
+EXIT_DONE, EXIT_USAGE, EXIT_SIGINT, EXIT_SIGTERM = 0, 2, 130, 143
+
+
+def exit_status(stop: KeyboardInterrupt) -> int:
+    """The exit status of a run stopped by `stop`: 143 (128 + SIGTERM) for a SIGTERM, as
+    schedulers such as Slurm read it, else 130 (128 + SIGINT, Ctrl-C)."""
+    return (
+        EXIT_SIGTERM
+        if isinstance(stop, StopRequested) and stop.args[:1] == ("SIGTERM",)
+        else EXIT_SIGINT
+    )
+
+
+def _run_folder_problem(out: str, resume: bool) -> str | None:
+    """What the run folder's contents rule out: --resume of a folder without a run, or a new
+    run over one that has a checkpoint."""
+    has_run = os.path.isfile(os.path.join(out, "config.json"))
+    has_checkpoint = os.path.isfile(os.path.join(out, CHECKPOINT))
+    if resume and not (has_run or has_checkpoint):
+        return (
+            f"--resume: {out} holds no run (no config.json or {CHECKPOINT}): give the run's "
+            "folder, or drop --resume to start a new run there"
+        )
+    if not resume and has_checkpoint:
+        return (
+            f"{out} already holds a run ({CHECKPOINT}); pass --resume to continue it or choose "
+            "another --out"
+        )
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(argv)
+    problem = out_folder_problem(args.out) or _run_folder_problem(args.out, args.resume)
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
     try:
         config = config_from_args(args, argv)
     except (ValueError, FileNotFoundError) as error:
@@ -137,8 +175,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         summary = run_study(config, args.out, resume=args.resume, progress=not args.no_progress)
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as stop:
+        return exit_status(stop)
     except (FileExistsError, FileNotFoundError, RuntimeError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -4,14 +4,19 @@ Every model has RUN/logs/FRAMEWORK/seed_NNN.csv, one row per finished episode (`
 env steps so far, return, length, the env metrics at its last step and the SAC losses of the
 iteration it ended in. `EpisodeLogs.write` appends a chunk's episodes and returns the figures
 that the driver (mjxgrasp.train.study) writes to TensorBoard; `EpisodeLogs.truncate` drops the
-rows after a checkpoint, so a resumed run's logs equal an uninterrupted run's.
+rows after a checkpoint, so a resumed run's logs equal an uninterrupted run's. `ScalarBoard`
+keeps the TensorBoard figures the same way: a CSV per framework, and an event file written from it.
 """
 
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import os
+import socket
+import struct
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -155,3 +160,147 @@ def _env_steps_of(row: dict) -> float:
         return int(row["env_steps"])
     except (KeyError, TypeError, ValueError):
         return math.inf  # a row torn by a kill mid-write
+
+
+# ---------------------------------------------------------------- TensorBoard
+
+SCALAR_COLUMNS = ("env_steps", "tag", "value", "wall_time")
+SCALARS_FILE = "scalars.csv"
+_EVENTS_PREFIX = "events.out.tfevents."
+
+
+class ScalarBoard:
+    """Per framework, RUN/tensorboard/FRAMEWORK/scalars.csv (the durable record, one row per
+    figure and chunk) and one TensorBoard event file written from it.
+
+    tensorboardX's writer queues events in a thread, so a kill -9 lost the figures it had not
+    drained, and a resume never wrote them again. Here each chunk's figures are appended to the
+    CSV and the event file synchronously; `open` (every start) first cuts the CSV back to the
+    checkpoint and then replaces the folder's event files by one rewritten from the CSV, so after
+    any kill and resume the event file holds exactly what the CSV holds.
+    """
+
+    def __init__(self, out: str, frameworks: Sequence[str]):
+        self.out = out
+        self.frameworks = list(frameworks)
+        self._events: dict[str, Any] = {}
+
+    def folder(self, framework: str) -> str:
+        return os.path.join(self.out, "tensorboard", framework)
+
+    def csv_path(self, framework: str) -> str:
+        return os.path.join(self.folder(framework), SCALARS_FILE)
+
+    def rows(self, framework: str) -> list[tuple[int, str, float, float]]:
+        """The CSV's complete rows as (env_steps, tag, value, wall_time); a torn row is left out."""
+        path = self.csv_path(framework)
+        if not os.path.isfile(path):
+            return []
+        out = []
+        with open(path, newline="") as handle:
+            for row in csv.DictReader(handle):
+                try:
+                    out.append(
+                        (
+                            int(row["env_steps"]),
+                            row["tag"],
+                            float(row["value"]),
+                            float(row["wall_time"]),
+                        )
+                    )
+                except (KeyError, TypeError, ValueError):
+                    continue  # a row torn by a kill mid-write
+        return out
+
+    def open(self, env_steps: int) -> None:
+        """Keep the rows up to `env_steps` (the checkpoint's; 0 for a fresh start) and write
+        each framework's event file anew from them; later `add`s append to it."""
+        self.close()
+        for framework in self.frameworks:
+            folder = self.folder(framework)
+            os.makedirs(folder, exist_ok=True)
+            keep = [r for r in self.rows(framework) if r[0] <= env_steps]
+            tmp = os.path.join(folder, SCALARS_FILE + ".tmp")
+            with open(tmp, "w", newline="") as handle:
+                writer = csv.writer(handle)
+                writer.writerow(SCALAR_COLUMNS)
+                writer.writerows([_scalar_row(*r) for r in keep])
+            os.replace(tmp, self.csv_path(framework))
+            name = f"{_EVENTS_PREFIX}{int(time.time())}.{socket.gethostname()}"
+            tmp = os.path.join(folder, "events.tmp")
+            with open(tmp, "wb") as handle:
+                handle.write(_record(_header_event()))
+                for step, group in itertools.groupby(keep, key=lambda r: r[0]):
+                    group = list(group)
+                    handle.write(_record(_scalar_event(step, group[0][3], [r[1:3] for r in group])))
+            os.replace(tmp, os.path.join(folder, name))
+            for other in os.listdir(folder):
+                if other.startswith(_EVENTS_PREFIX) and other != name:
+                    os.remove(os.path.join(folder, other))
+            self._events[framework] = open(os.path.join(folder, name), "ab")
+
+    def add(self, framework: str, env_steps: int, scalars: dict[str, float]) -> None:
+        """Append one chunk's finite figures to the framework's CSV, then to its event file."""
+        items = [(k, float(v)) for k, v in scalars.items() if math.isfinite(v)]
+        if not items:
+            return
+        wall = time.time()
+        with open(self.csv_path(framework), "a", newline="") as handle:
+            csv.writer(handle).writerows(_scalar_row(env_steps, k, v, wall) for k, v in items)
+        events = self._events[framework]
+        events.write(_record(_scalar_event(env_steps, wall, items)))
+        events.flush()
+
+    def close(self) -> None:
+        for handle in self._events.values():
+            handle.close()
+        self._events.clear()
+
+
+def read_event_scalars(path: str) -> list[tuple[int, str, float]]:
+    """The (step, tag, value) of every scalar in one event file, in file order."""
+    from tensorboardX.proto.event_pb2 import Event
+
+    out = []
+    with open(path, "rb") as handle:
+        data = handle.read()
+    offset = 0
+    while offset + 12 <= len(data):
+        (length,) = struct.unpack("<Q", data[offset : offset + 8])
+        record = data[offset + 12 : offset + 12 + length]
+        offset += 12 + length + 4
+        event = Event.FromString(record)
+        out.extend((int(event.step), v.tag, float(v.simple_value)) for v in event.summary.value)
+    return out
+
+
+def _scalar_row(env_steps, tag, value, wall_time):
+    return [int(env_steps), tag, repr(float(value)), f"{float(wall_time):.3f}"]
+
+
+def _header_event():
+    from tensorboardX.proto.event_pb2 import Event
+
+    return Event(wall_time=time.time(), file_version="brain.Event:2")
+
+
+def _scalar_event(step, wall_time, items):
+    from tensorboardX.proto.event_pb2 import Event
+    from tensorboardX.proto.summary_pb2 import Summary
+
+    values = [Summary.Value(tag=tag, simple_value=value) for tag, value in items]
+    return Event(wall_time=wall_time, step=int(step), summary=Summary(value=values))
+
+
+def _record(event) -> bytes:
+    """One TFRecord: length, its masked CRC-32C, the serialised event, its masked CRC-32C."""
+    from tensorboardX.record_writer import masked_crc32c
+
+    data = event.SerializeToString()
+    header = struct.pack("<Q", len(data))
+    return (
+        header
+        + struct.pack("<I", masked_crc32c(header))
+        + data
+        + struct.pack("<I", masked_crc32c(data))
+    )

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import os
 import signal
 import sys
@@ -36,7 +35,7 @@ from mjxgrasp.train.config import (
     metrics_added_since,
     saved_version,
 )
-from mjxgrasp.train.logs import EpisodeLogs
+from mjxgrasp.train.logs import EpisodeLogs, ScalarBoard
 from mjxgrasp.train.loop import make_train
 
 CHECKPOINT = "checkpoint.npz"
@@ -313,35 +312,34 @@ def run_study(
     study.write_config()
     total = study.num_iters
     bar = None
-    if progress:
-        # the first chunk compiles the whole training step first (a minute or two on a CPU); the
-        # bar starts after it, so its rate and ETA are those of training alone
-        print("compiling the training step ...", flush=True)
-    from tensorboardX import SummaryWriter
-
-    writers = {f: SummaryWriter(os.path.join(out, "tensorboard", f)) for f in config.frameworks}
+    board = ScalarBoard(out, config.frameworks)
+    board.open(done * study.steps_per_iter * config.envs_per_model)
     episodes = successes = 0
     chunks = 0
     started = time.time()
     saved_at = done if resume else None
     with StopRequests() as stop, mujoco_log_to(os.path.join(out, "mujoco.log")) as mj_log:
+        if progress:
+            # the first chunk compiles the whole training step first (a minute or two on a
+            # CPU); the bar starts after it, so its rate and ETA are those of training alone
+            print("compiling the training step ...", flush=True)
         try:
             while done < total:
+                # a stop asked for before this chunk (even before the first: no compile)
+                if stop.requested is not None:
+                    raise StopRequested(stop.requested)
                 n = min(config.chunk_iters, total - done)
                 new_states, logs = study.chunk_fn(n)(states)
                 jax.block_until_ready(new_states)
                 # an interrupt while the chunk's logs are written saves the states before the
-                # chunk with their own count (resume truncates the logs to it): the new states
-                # and their count are taken together, after the logs
+                # chunk with their own count (resume truncates the logs and the TensorBoard CSVs to
+                # it): the new states and their count are taken together, after both
                 summary = study.logs.write(logs, done)
+                env_steps = (done + n) * study.steps_per_iter * config.envs_per_model
+                for framework, scalars in summary["framework_scalars"].items():
+                    board.add(framework, env_steps, scalars)
                 states, done = new_states, done + n
                 chunks += 1
-                env_steps = done * study.steps_per_iter * config.envs_per_model
-                for framework, scalars in summary["framework_scalars"].items():
-                    for name, value in scalars.items():
-                        if math.isfinite(value):
-                            writers[framework].add_scalar(name, value, env_steps)
-                    writers[framework].flush()
                 episodes += summary["episodes"]
                 successes += summary["successes"]
                 if chunks % config.checkpoint_every == 0 or done == total:
@@ -362,8 +360,6 @@ def run_study(
                         bar.update(n)
                     rate = summary["successes"] / max(summary["episodes"], 1)
                     bar.set_postfix(episodes=episodes, last_chunk_success=f"{rate:.2f}")
-                if stop.requested is not None and done < total:
-                    raise StopRequested(stop.requested)
         except KeyboardInterrupt:
             if saved_at != done:
                 study.save(states, done)
@@ -374,10 +370,10 @@ def run_study(
                 "continue with --resume"
             )
             raise
+        finally:
+            board.close()
     if bar is not None:
         bar.close()
-    for writer in writers.values():
-        writer.close()
     return {
         "iterations": done,
         "episodes": episodes,
