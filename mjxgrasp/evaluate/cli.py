@@ -20,6 +20,7 @@ from mjxgrasp.env import cases as case_lib  # noqa: E402
 from mjxgrasp.evaluate import export, report, runner  # noqa: E402
 from mjxgrasp.evaluate import plots as plot_lib  # noqa: E402
 from mjxgrasp.evaluate.video import render_episodes  # noqa: E402
+from mjxgrasp.outdir import out_folder_problem  # noqa: E402
 from mjxgrasp.physics import BACKEND_HELP, BACKENDS  # noqa: E402
 from mjxgrasp.physics.mujoco_log import mujoco_log_to  # noqa: E402
 from mjxgrasp.text import counted  # noqa: E402
@@ -44,6 +45,13 @@ def build_parser() -> argparse.ArgumentParser:
             "240 cases) in one jitted, vmapped pass, deterministically; or a baseline policy."
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog=(
+            "A baseline (--policy scripted or random) given --run is built with that run's "
+            "settings (env, rewards, reset), so it compares with the run's models; without "
+            "--run it uses the defaults. Exit status: 0 done; 2 a bad argument, case file, run "
+            "or --out (checked before anything is built); 130 stopped by Ctrl-C (no cases.csv "
+            "written). SIGTERM ends it at once (status 143 in a shell)."
+        ),
     )
     parser.add_argument("--run", default=None, help="training run folder (runs/NAME)")
     parser.add_argument(
@@ -201,6 +209,26 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     _check_args(parser, args)
+    out = args.out or (
+        os.path.join(args.run, "eval")
+        if args.run and args.policy == "trained"
+        else os.path.join("runs", f"eval-{args.policy}")
+    )
+    problem = out_folder_problem(out)
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
+    if refuse_overwrite(out, args.force):
+        return 2
+    try:
+        return _evaluate(args, argv, out)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the evaluation in {out} is incomplete", file=sys.stderr)
+        return 130
+
+
+def _evaluate(args: argparse.Namespace, argv: list[str], out: str) -> int:
+    """The evaluation of `main`, once its arguments and `out` are checked."""
     try:
         if args.suite_seed is None:
             cases = case_lib.load_cases(args.cases)
@@ -211,13 +239,6 @@ def main(argv: list[str] | None = None) -> int:
         groups, info, config = _groups(args)
     except (FileNotFoundError, ValueError, CheckpointError) as error:
         print(f"error: {error}", file=sys.stderr)
-        return 2
-    out = args.out or (
-        os.path.join(args.run, "eval")
-        if args.run and args.policy == "trained"
-        else os.path.join("runs", f"eval-{args.policy}")
-    )
-    if refuse_overwrite(out, args.force):
         return 2
     os.makedirs(out, exist_ok=True)
     if args.suite_seed is not None:

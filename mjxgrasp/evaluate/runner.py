@@ -19,6 +19,7 @@ The result is the *cases table*: one row per (model, case), as plain numpy colum
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 from collections.abc import Callable
 from typing import Any
@@ -324,8 +325,10 @@ def _group_evaluator(
     policy: Policy,
     chunk: int,
     columns: tuple[str, ...],
+    on_model: Callable[[], None] | None = None,
 ):
-    """jit(evaluate(key, actors, seeds) -> outcome dict, leaves (models, cases)) of one group."""
+    """jit(evaluate(key, actors, seeds) -> outcome dict, leaves (models, cases)) of one group;
+    `on_model()` runs on the host once per model as its pass finishes."""
 
     @jax.jit
     def evaluate(key: jax.Array, actors: Any, seeds: jax.Array) -> dict:
@@ -335,7 +338,11 @@ def _group_evaluator(
         run = _rollout(env, policy, columns)
 
         def one_model(args):
-            return run(args[0], args[1], start)
+            out = run(args[0], args[1], start)
+            if on_model is not None:
+                # a host call per model (vmap unbatches it), after its outcome is computed
+                jax.debug.callback(lambda _: on_model(), out[columns[0]][0])
+            return out
 
         if seeds.shape[0] <= chunk:
             return jax.vmap(one_model)((actors, keys))
@@ -352,9 +359,11 @@ def make_evaluator(
     physics: str,
     models_per_pass: int | None = None,
     columns: tuple[str, ...] = OUTCOME_COLUMNS,
+    on_model: Callable[[str], None] | None = None,
 ):
     """One jitted ``evaluate(key, actors=None) -> outcome dict`` (leaves (models, cases)) per
-    group; `policy` is a `PolicyFn` or a `StatePolicy`.
+    group; `policy` is a `PolicyFn` or a `StatePolicy`. `on_model(framework)` is called on the
+    host for each model as the pass that holds it finishes (progress inside a group).
 
     A group's models run as one vmap of up to `models_per_pass` models (default: as many as
     make ~MAX_ENVS_PER_PASS episodes); more models run as a `lax.map` over such vmapped chunks
@@ -379,7 +388,8 @@ def make_evaluator(
     evaluators = []
     for g in groups:
         env = case_env(g.env_config, cases, physics)
-        evaluate = _group_evaluator(env, batch, policy, chunk, tuple(columns))
+        hook = None if on_model is None else functools.partial(on_model, g.framework)
+        evaluate = _group_evaluator(env, batch, policy, chunk, tuple(columns), hook)
         default = g.actors if g.actors is not None else jnp.zeros((len(g.seeds),))
         seeds = jnp.asarray(g.seeds, jnp.uint32)
 
@@ -421,26 +431,36 @@ def evaluate_groups(
     key: jax.Array | None = None,
     models_per_pass: int | None = None,
     progress: bool = False,
+    on_model: Callable[[str], None] | None = None,
 ) -> dict[str, np.ndarray]:
     """Run every model of `groups` on `cases` under `policy` (a function: `POLICY_FUNCTIONS`,
     yours, or a `StatePolicy`) from `start_states`; returns the cases table (see `cases_table`).
-    `key` defaults to `eval_key()`. With `progress`, a bar over the models (it moves once per
-    group: compile and run)."""
-    evaluators = make_evaluator(groups, cases, policy, physics, models_per_pass)
-    key = eval_key() if key is None else key
+    `key` defaults to `eval_key()`. `on_model(framework)` is called as each model's pass
+    finishes; with `progress`, a bar over the models moves the same way."""
     bar = None
     if progress:
         from tqdm import tqdm
 
         total = sum(len(g.seeds) for g in groups)
         bar = tqdm(total=total, unit="model", desc=f"{cases.num_cases} cases", dynamic_ncols=True)
+    hook = on_model
+    if bar is not None:
+
+        def hook(framework: str) -> None:
+            bar.update(1)
+            bar.set_postfix_str(f"{framework}: running")
+            if on_model is not None:
+                on_model(framework)
+
+    evaluators = make_evaluator(groups, cases, policy, physics, models_per_pass, on_model=hook)
+    key = eval_key() if key is None else key
     outcomes = []
     for group, evaluate in zip(groups, evaluators, strict=True):
         if bar is not None:
-            bar.set_postfix_str(f"{group.framework}: compiling and running")
+            bar.set_postfix_str(f"{group.framework}: compiling")
         outcomes.append(jax.tree_util.tree_map(np.asarray, evaluate(key)))
-        if bar is not None:
-            bar.update(len(group.seeds))
+        if hook is not None:
+            jax.effects_barrier()  # every model's call has run before the next group starts
     if bar is not None:
         bar.set_postfix_str("done")
         bar.close()

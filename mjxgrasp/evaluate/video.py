@@ -1,4 +1,5 @@
-"""Videos of chosen test episodes (best and worst per framework), as the thesis's video did.
+"""Videos of chosen test episodes (best and worst per framework, among the episodes the policy
+played: a reset failure ends before the policy acts), as the thesis's video did.
 
 An episode is re-run alone (one env holding its case) with the same reset and policy keys as the
 evaluation, recording the physics state after every policy step; frames are rendered offscreen
@@ -30,12 +31,22 @@ from mjxgrasp.evaluate.runner import (
 )
 
 
+def played(table: dict[str, np.ndarray]) -> np.ndarray:
+    """Rows whose episode the policy played: the reset was stable and the episode went past its
+    first step (a reset failure ends there, before the policy acts)."""
+    n = len(table["framework"])
+    stable = np.asarray(table.get("reset_unstable", np.zeros(n))) == 0
+    return stable & (np.asarray(table.get("episode_length", np.full(n, 2.0))) > 1)
+
+
 def choose_episodes(table: dict[str, np.ndarray], per_framework: int) -> list[dict[str, Any]]:
-    """Up to `per_framework` episodes per framework: best (held, highest return) and worst
-    (dropped, lowest return) alternately."""
+    """Up to `per_framework` episodes per framework, among those the policy played (`played`):
+    best (held, highest return) and worst (dropped, lowest return) alternately; labels such as
+    `best1-of-played` say so."""
     chosen = []
+    acted = played(table)
     for name in dict.fromkeys(table["framework"].tolist()):
-        rows = np.flatnonzero(table["framework"] == name)
+        rows = np.flatnonzero((table["framework"] == name) & acted)
         held = table["sustained_holding"][rows]
         ret = table["episode_return"][rows]
         best = rows[np.lexsort((-ret, -held))]
@@ -44,7 +55,7 @@ def choose_episodes(table: dict[str, np.ndarray], per_framework: int) -> list[di
         for rank in range(len(rows)):
             for order, label in ((best, "best"), (worst, "worst")):
                 if len(picked) < per_framework and order[rank] not in {i for i, _ in picked}:
-                    picked.append((int(order[rank]), f"{label}{rank + 1}"))
+                    picked.append((int(order[rank]), f"{label}{rank + 1}-of-played"))
             if len(picked) >= per_framework:
                 break
         for row, label in picked:
