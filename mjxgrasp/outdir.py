@@ -8,10 +8,12 @@ import os
 def out_folder_problem(out: str, flag: str = "--out") -> str | None:
     """Why `out` cannot be, or be made, a folder this process writes in; None when it can.
 
-    Checked without creating anything: an existing file, a path under a file, and a folder
+    Checked without creating anything: an empty name (the working directory itself), an existing file, a path under a file, and a folder
     (or the nearest existing parent of a missing one) without write and search permission for
     this process's effective user (so also a read-only mount).
     """
+    if not out.strip():
+        return f"{flag} must name a folder, got {out!r}"
     path = os.path.abspath(out)
     if os.path.exists(path) and not os.path.isdir(path):
         return f"{flag} {out} is a file, not a folder: choose a folder path"

@@ -10,6 +10,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.evaluate import cli as eval_cli
@@ -42,6 +43,8 @@ def test_a_bad_out_is_refused_first_by_both_clis(tmp_path, capsys):
         _refused(main, ["--out", str(a_file), *extra], capsys, "is a file, not a folder")
         _refused(main, ["--out", str(a_file / "run"), *extra], capsys, "is a file, so no folder")
         assert a_file.read_text() == "not a folder"
+    # an empty name would be the working directory itself
+    _refused(train_cli.main, ["--out", ""], capsys, "--out must name a folder, got ''")
     # train.py: --resume of a folder without a run, before announcing what it would train
     missing = tmp_path / "missing"
     _refused(train_cli.main, ["--out", str(missing), "--resume"], capsys, "holds no run")
@@ -75,6 +78,13 @@ for out in ({folder!r}, {folder!r} + "/run"):
     assert done.stdout.split() == ["2", "2", "2", "2"], done.stdout
     errors = done.stderr.strip().splitlines()
     assert len(errors) == 4 and all(f"no permission to write in {folder}" in e for e in errors)
+
+
+def test_a_negative_suite_seed_names_the_flag(capsys):
+    with pytest.raises(SystemExit) as stop:
+        eval_cli.main(["--policy", "scripted", "--suite-seed", "-1"])
+    assert stop.value.code == 2
+    assert "--suite-seed must be >= 0, got -1" in capsys.readouterr().err
 
 
 def test_exit_statuses_and_help_texts():

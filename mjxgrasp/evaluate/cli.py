@@ -126,6 +126,8 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         )
     if args.suite_seed is not None and args.cases != DEFAULT_CASES:
         parser.error("give --cases FILE or --suite-seed SEED, not both")
+    if args.suite_seed is not None and args.suite_seed < 0:
+        parser.error(f"--suite-seed must be >= 0, got {args.suite_seed}")
     if args.suite_objects < 1:
         parser.error(f"--suite-objects must be >= 1, got {args.suite_objects}")
     if args.seeds < 1:
