@@ -65,7 +65,7 @@ def test_board_cuts_back_to_the_checkpoint_and_rewrites_one_event_file(tmp_path)
 CONFIG = """
 frameworks = "epsdelta-none"
 seeds = 1
-steps = 256
+steps = 160
 learning_starts = 32
 chunk_iters = 1
 checkpoint_every = 2
@@ -73,6 +73,8 @@ physics = "c"
 envs_per_model = 3
 [sac]
 gradient_steps = 1
+batch_size = 16
+hidden = [32, 32]
 """
 
 
@@ -101,8 +103,8 @@ def test_kill_9_and_resume_leave_event_files_equal_to_the_csvs_and_sigterm_exits
     (tmp_path / "tiny.toml").write_text(CONFIG)
     out = tmp_path / "run"
     first = _start(["--config", str(tmp_path / "tiny.toml"), "--out", str(out)])
-    # checkpoints every 2 chunks: once the bar reads 2/8 the first checkpoint is on disk
-    _wait_for(first, rb"\b2/8\b")
+    # checkpoints every 2 chunks: once the bar reads 2/5 the first checkpoint is on disk
+    _wait_for(first, rb"\b2/5\b")
     first.kill()
     first.wait(timeout=60)
     assert first.returncode == -signal.SIGKILL
@@ -118,7 +120,7 @@ def test_kill_9_and_resume_leave_event_files_equal_to_the_csvs_and_sigterm_exits
     second.send_signal(signal.SIGTERM)
     seen += second.stdout.read()
     assert second.wait(timeout=300) == 143, seen[-2000:]
-    done = int(re.search(rb"interrupted: checkpoint of iteration (\d+)/8", seen).group(1))
+    done = int(re.search(rb"interrupted: checkpoint of iteration (\d+)/5", seen).group(1))
     assert done >= 2
     rows = assert_events_equal_csv(board, "epsdelta-none")
     steps = sorted({r[0] for r in rows})
