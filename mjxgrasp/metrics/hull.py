@@ -238,12 +238,12 @@ def _cone_support(u, axes, m):
 
 
 def _plane_group(p1, p2, p3, axes, m, scale):
-    """Best facet over the planes through the points p1[t], p2[t], p3[t]: (value, t, plus).
+    """Best facet over the planes through the points p1[t], p2[t], p3[t]: (value, t).
 
     p1, p2, p3: (x, y, z) component arrays of one flat shape (T,), so the whole evaluation is
     one fused loop over T. The value is the min over both sides of the planes whose own points
     attain the support (a facet, up to REL_TOL), inf if none: the support h(u), an upper bound
-    for every direction. ``plus`` says which side. No gradient: the caller passes constants and
+    for every direction. No gradient: the caller passes constants and
     differentiates the chosen plane alone (a near-degenerate candidate's rsqrt overflows, and
     its zero cotangent times inf is NaN).
     """
@@ -261,7 +261,7 @@ def _plane_group(p1, p2, p3, axes, m, scale):
     v_lo = jnp.where(ok & (own <= lo + tol), -lo, jnp.inf)
     val = jnp.minimum(v_hi, v_lo)
     best = jnp.argmin(val)
-    return val[best], best, v_hi[best] <= v_lo[best]
+    return val[best], best
 
 
 def _cross_components(a, b):
@@ -335,9 +335,9 @@ def cone_inradius(
                 scale,
             )
         )
-    vals, bests, pluses = (jnp.stack(x) for x in zip(*groups, strict=True))
+    vals, bests = (jnp.stack(x) for x in zip(*groups, strict=True))
     g = jnp.argmin(vals)
-    val, plus = vals[g], pluses[g]
+    val = vals[g]
     # inf: no facet at all (every point on one line or at one spot).
     inside = (val > REL_TOL * scale) & (val < jnp.inf)
     # The chosen plane's three points, from static tables of flat point indices per group.
@@ -348,8 +348,9 @@ def cone_inradius(
     n = _cross_components(list(p2 - p1), list(p3 - p1))
     nsq = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
     nsq = jnp.where(inside, nsq, 1.0)
-    own = (n[0] * p1[0] + n[1] * p1[1] + n[2] * p1[2]) * jax.lax.rsqrt(nsq)
-    own = jnp.where(plus, own, -own)
+    # The facet's signed offset: +val on the side where the support is its max (hi), -val
+    # where it is the min (lo), so |own| is the offset on the chosen side (never 0 inside).
+    own = jnp.abs((n[0] * p1[0] + n[1] * p1[1] + n[2] * p1[2]) * jax.lax.rsqrt(nsq))
     # Value: the support h(u) found above; gradient: that of the facet's own offset.
     eps = sg(val) + (own - sg(own))
     return jnp.where(inside, eps, 0.0), inside
