@@ -21,7 +21,7 @@ action)`, `observation_size`, `action_size`, `backend`); brax's trainers run it 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -128,6 +128,17 @@ def _grasp_metrics(readout, obj_mass, mu: float, num_edges: int) -> dict[str, ja
         task,
     )
     return {"eps_force": eps_f, "eps_torque": eps_tau, "delta_cur": d_cur, "delta_task": d_task}
+
+
+class Termination(NamedTuple):
+    """A step's episode logic per env (GraspRefineEnv._get_termination)."""
+
+    shift: jax.Array  # object distance from its start pose, m
+    off_ground: jax.Array  # off ground and mount, raised at least lift_success_height
+    lifted: jax.Array  # off the ground at the last lift step (sustained lifting)
+    holding: jax.Array  # still up at the episode's last step after a sustained lift
+    failed: jax.Array  # the simulation blew up
+    done: jax.Array  # the episode ends with this step
 
 
 def _finite_readout(readout) -> jax.Array:
@@ -334,22 +345,78 @@ class GraspRefineEnv:
 
     # step -------------------------------------------------------------------------------------
     def step(self, state: State, action: jax.Array) -> State:
-        """One policy step (1/3 s) for every env; ended envs stay frozen."""
-        cfg = self.config
-        phys = self.physics
+        """One policy step (1/3 s) for every env; ended envs stay frozen.
+
+        The parts, in order: `_stage`, `_command` (action -> wrist and finger targets),
+        `_simulate` (the chunk scan and the reward's metric samples), `_sanity`,
+        `_get_termination`, `_get_reward`, `_observe`, `_get_metrics`; then the ended envs' state
+        is kept as it was.
+        """
+        action = self._check_action(action)
+        step_index = state.info["step"]
+        stage = self._stage(step_index)
+        active = ~state.done
+        command = state.info["command"]
+        start_command, lift = self._command(command, action, stage)
+        data, averaged = self._simulate(state.data, start_command, lift, state.info["case"].mass)
+        final_command = start_command.at[:, 2].add(lift)
+        readout = self.physics.sense(data)
+        sane = self._sanity(readout, state.data.readout)
+        end = self._get_termination(readout, state.info, stage, sane)
+        terms = self._get_reward(averaged, stage, end)
+        reward = jnp.where(active & sane, terms["total"], 0.0)
+        obs = self._observe(readout, sane)
+        last = self._get_metrics(averaged, readout, stage, terms, end, active & sane)
+
+        def keep(new, old):
+            return select_leading(active, new, old)
+
+        # keys a caller added (brax's EvalWrapper adds "reward") are kept, not dropped
+        new_metrics = {**state.metrics, **{k: keep(v, state.metrics[k]) for k, v in last.items()}}
+        info = dict(state.info)
+        info.update(
+            step=jnp.where(active, step_index + 1, step_index),
+            command=keep(final_command, command),
+            sustained_lifting=keep(end.lifted & sane, state.info["sustained_lifting"]),
+            sustained_holding=keep(end.holding & sane, state.info["sustained_holding"]),
+            failed=keep(end.failed, state.info["failed"]),
+        )
+        return State(
+            data=keep(data, state.data),
+            obs=keep(obs, state.obs),
+            reward=reward,
+            done=state.done | (active & end.done),
+            metrics=new_metrics,
+            info=info,
+        )
+
+    def _check_action(self, action: jax.Array) -> jax.Array:
+        """The action as float32 in [-1, 1] (NaN -> 0), of shape (num_envs, action_size)."""
         action = jnp.clip(jnp.nan_to_num(jnp.asarray(action, jnp.float32)), -1.0, 1.0)
         if action.shape != (self.num_envs, self.action_size):
             raise ValueError(
                 f"action must have shape ({self.num_envs}, {self.action_size}), got {action.shape}"
             )
-        step_index = state.info["step"]
-        stage = jnp.where(
+        return action
+
+    def _stage(self, step_index: jax.Array) -> jax.Array:
+        """REFINE, LIFT or HOLD of each env's step counter."""
+        cfg = self.config
+        return jnp.where(
             step_index < cfg.refine_steps,
             REFINE,
             jnp.where(step_index < cfg.refine_steps + cfg.lift_steps, LIFT, HOLD),
         )
-        active = ~state.done
-        command = state.info["command"]
+
+    def _command(
+        self, command: jax.Array, action: jax.Array, stage: jax.Array
+    ) -> tuple[jax.Array, jax.Array]:
+        """The step's command (B, 9) from the last one and the action, and the scripted lift (B,)
+        that the step adds to the wrist height (m, ramped over its chunks; 0 outside LIFT).
+
+        The wrist increment is composed in the wrist frame; the finger targets stay in
+        [0, finger_limit]."""
+        cfg = self.config
         increment = jnp.concatenate(
             [
                 action[:, :3] * cfg.max_translation_action,
@@ -363,14 +430,23 @@ class GraspRefineEnv:
         )
         lift_per_step = cfg.lift_height / cfg.lift_steps
         lifting = (stage == LIFT).astype(jnp.float32)
-        start_command = jnp.concatenate([wrist, fingers], -1)
-        case = state.info["case"]
-        mass = jnp.asarray(case.mass, jnp.float32)
+        return jnp.concatenate([wrist, fingers], -1), lifting * lift_per_step
+
+    def _simulate(
+        self, data: Any, command: jax.Array, lift: jax.Array, mass: jax.Array
+    ) -> tuple[Any, dict[str, jax.Array]]:
+        """Run the step's `chunks_per_step` chunks under `command` (the lift ramped linearly
+        over them); returns the physics state and each env's grasp metrics (eps_force,
+        eps_torque, delta_cur, delta_task) averaged over the last `reward_chunks` chunks
+        (non-finite samples read 0)."""
+        cfg = self.config
+        phys = self.physics
+        mass = jnp.asarray(mass, jnp.float32)
 
         def chunk(data, k):
             # the scripted lift ramps the wrist height linearly within the step
             fraction = (k + 1.0) / cfg.chunks_per_step
-            ctrl = start_command.at[:, 2].add(lifting * lift_per_step * fraction)
+            ctrl = command.at[:, 2].add(lift * fraction)
             data = phys.step(data, ctrl, self.substeps_per_chunk)
             readout = phys.sense(data)
             # only the samples the reward averages are computed (eps is the costly part); k is the
@@ -383,19 +459,7 @@ class GraspRefineEnv:
             return data, values
 
         data, samples = jax.lax.scan(
-            chunk, state.data, jnp.arange(cfg.chunks_per_step, dtype=jnp.float32)
-        )
-        final_command = start_command.at[:, 2].add(lifting * lift_per_step)
-        readout = phys.sense(data)
-        finite = _finite_readout(readout)
-        # MuJoCo C resets an unstable simulation to its initial state (time 0) with a warning;
-        # a clock that did not advance by the step is that reset
-        clock_ok = readout.time >= state.data.readout.time + 0.5 * self.step_time
-        sane = (
-            finite
-            & clock_ok
-            & jnp.all(jnp.abs(readout.obj_pos) < cfg.max_abs_position, -1)
-            & (jnp.linalg.norm(readout.obj_linvel, axis=-1) < cfg.max_speed)
+            chunk, data, jnp.arange(cfg.chunks_per_step, dtype=jnp.float32)
         )
         samples = jax.tree_util.tree_map(
             lambda x: jnp.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0), samples
@@ -403,47 +467,86 @@ class GraspRefineEnv:
         averaged = jax.tree_util.tree_map(
             lambda x: jnp.mean(x[-cfg.reward_chunks :], axis=0), samples
         )
-        delta = jnp.where(stage == REFINE, averaged["delta_task"], averaged["delta_cur"])
+        return data, averaged
 
-        # episode logic
-        shift = jnp.linalg.norm(readout.obj_pos - state.info["object_start_pos"], axis=-1)
+    def _sanity(self, readout, previous) -> jax.Array:
+        """Per env: the readout is finite, the clock advanced by the step, and the object is
+        within `max_abs_position` and slower than `max_speed` (else the simulation blew up)."""
+        cfg = self.config
+        finite = _finite_readout(readout)
+        # MuJoCo C resets an unstable simulation to its initial state (time 0) with a warning;
+        # a clock that did not advance by the step is that reset
+        clock_ok = readout.time >= previous.time + 0.5 * self.step_time
+        return (
+            finite
+            & clock_ok
+            & jnp.all(jnp.abs(readout.obj_pos) < cfg.max_abs_position, -1)
+            & (jnp.linalg.norm(readout.obj_linvel, axis=-1) < cfg.max_speed)
+        )
+
+    def _get_termination(
+        self, readout, info: dict[str, Any], stage: jax.Array, sane: jax.Array
+    ) -> Termination:
+        """The episode logic after a step: shift, lift success, the early ends and `done`."""
+        cfg = self.config
+        step_index = info["step"]
+        start_pos = info["object_start_pos"]
+        shift = jnp.linalg.norm(readout.obj_pos - start_pos, axis=-1)
         off_ground = (
             ~readout.obj_ground
             & ~readout.obj_mount
-            & (
-                readout.obj_pos[:, 2] - state.info["object_start_pos"][:, 2]
-                > cfg.lift_success_height
-            )
+            & (readout.obj_pos[:, 2] - start_pos[:, 2] > cfg.lift_success_height)
         )
         proximal_over = jnp.any(readout.joint_pos[:, :3] > cfg.max_proximal_angle, -1)
         refine_end = (stage == REFINE) & ((shift > cfg.max_object_shift) | proximal_over)
         last_lift = step_index == cfg.refine_steps + cfg.lift_steps - 1
         last_step = step_index == cfg.episode_length - 1
-        lifted = jnp.where(last_lift, off_ground, state.info["sustained_lifting"])
+        lifted = jnp.where(last_lift, off_ground, info["sustained_lifting"])
         drop_after_lift = last_lift & ~off_ground
         drop_in_hold = (stage == HOLD) & ~off_ground
         holding = last_step & off_ground & lifted
         failed = ~sane
-        done_now = refine_end | drop_after_lift | drop_in_hold | last_step | failed
-        success_at_end = (holding & ~failed).astype(jnp.float32)
+        done = refine_end | drop_after_lift | drop_in_hold | last_step | failed
+        return Termination(
+            shift=shift,
+            off_ground=off_ground,
+            lifted=lifted,
+            holding=holding,
+            failed=failed,
+            done=done,
+        )
 
-        terms = fw.reward_terms(
+    def _get_reward(
+        self, averaged: dict[str, jax.Array], stage: jax.Array, end: Termination
+    ) -> dict[str, jax.Array]:
+        """The reward framework's named terms (frameworks.reward_terms; "total" is the reward):
+        delta is delta_task during refine, delta_cur after it."""
+        cfg = self.config
+        delta = jnp.where(stage == REFINE, averaged["delta_task"], averaged["delta_cur"])
+        success_at_end = (end.holding & ~end.failed).astype(jnp.float32)
+        return fw.reward_terms(
             cfg.reward_framework,
             averaged["eps_force"],
             averaged["eps_torque"],
             delta,
             success_at_end,
             cfg.rewards,
-            holding=((stage != REFINE) & off_ground).astype(jnp.float32),
+            holding=((stage != REFINE) & end.off_ground).astype(jnp.float32),
         )
-        reward = jnp.where(active & sane, terms["total"], 0.0)
 
-        obs = self._observe(readout, sane)
-
-        def keep(new, old):
-            return select_leading(active, new, old)
-
-        new_data = keep(data, state.data)
+    def _get_metrics(
+        self,
+        averaged: dict[str, jax.Array],
+        readout,
+        stage: jax.Array,
+        terms: dict[str, jax.Array],
+        end: Termination,
+        paid: jax.Array,
+    ) -> dict[str, jax.Array]:
+        """The step's METRIC_NAMES values; all but "failed" read 0 where the step is not sane,
+        the rewards also where it is not `paid` (an ended env's)."""
+        sane = ~end.failed
+        reward = jnp.where(paid, terms["total"], 0.0)
         last = {
             "eps_force": averaged["eps_force"],
             "eps_torque": averaged["eps_torque"],
@@ -451,7 +554,7 @@ class GraspRefineEnv:
             "delta_task": averaged["delta_task"],
             "num_contacts": jnp.sum(readout.in_contact, -1).astype(jnp.float32),
             "contact_force_sum": jnp.sum(jnp.linalg.norm(readout.force_world, axis=-1), -1),
-            "object_shift": shift,
+            "object_shift": end.shift,
             "stage": stage.astype(jnp.float32),
             "reward_eps_force": terms["eps_force_normalised"],
             "reward_eps_torque": terms["eps_torque_normalised"],
@@ -460,34 +563,14 @@ class GraspRefineEnv:
             "reward_holding": terms["holding"],
             "reward_total": reward,
             **{
-                f"reward_framework_{name}": jnp.where(
-                    active & sane, terms[f"framework_{name}"], 0.0
-                )
+                f"reward_framework_{name}": jnp.where(paid, terms[f"framework_{name}"], 0.0)
                 for name in fw.REWARD_FRAMEWORKS
             },
-            "sustained_lifting": lifted.astype(jnp.float32),
-            "sustained_holding": (holding & ~failed).astype(jnp.float32),
-            "failed": failed.astype(jnp.float32),
+            "sustained_lifting": end.lifted.astype(jnp.float32),
+            "sustained_holding": (end.holding & ~end.failed).astype(jnp.float32),
+            "failed": end.failed.astype(jnp.float32),
         }
-        last = {k: jnp.where(sane, v, 0.0) if k != "failed" else v for k, v in last.items()}
-        # keys a caller added (brax's EvalWrapper adds "reward") are kept, not dropped
-        new_metrics = {**state.metrics, **{k: keep(v, state.metrics[k]) for k, v in last.items()}}
-        info = dict(state.info)
-        info.update(
-            step=jnp.where(active, step_index + 1, step_index),
-            command=keep(final_command, command),
-            sustained_lifting=keep(lifted & sane, state.info["sustained_lifting"]),
-            sustained_holding=keep(holding & sane, state.info["sustained_holding"]),
-            failed=keep(failed, state.info["failed"]),
-        )
-        return State(
-            data=new_data,
-            obs=keep(obs, state.obs),
-            reward=reward,
-            done=state.done | (active & done_now),
-            metrics=new_metrics,
-            info=info,
-        )
+        return {k: jnp.where(sane, v, 0.0) if k != "failed" else v for k, v in last.items()}
 
     def _observe(self, readout, valid: jax.Array) -> jax.Array:
         """Scaled observation; zeros for envs whose readout is not finite."""
