@@ -23,9 +23,13 @@ CYLINDER_RADIUS_RANGE = (0.03, 0.05)
 SPHERE_RADIUS_RANGE = (0.065, 0.08)
 INERTIA_SCALE = 10.0  # the public simulator's inertia_scaling_factor
 
-# spawn: the object's centre at (0, OBJECT_Y, h / 2 + SPAWN_CLEARANCE) in the world
+# spawn: the object's centre at (0, OBJECT_Y, h / 2 + SPAWN_CLEARANCE) in the world; the sphere
+# mount's axis is at (0, OBJECT_Y)
 OBJECT_Y = 0.2
 SPAWN_CLEARANCE = 0.01
+
+# the world's gravity, m/s^2, along -z (the MJCF's option and the metrics' task wrench m g)
+GRAVITY = 9.81
 
 # the spheres' mount: a bowl of 4 plates (SPEC 2)
 MOUNT_TILT = np.deg2rad(5.0)

@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp import metrics
-from mjxgrasp.constants import CTRL_DIM, MIN_GROUND_CLEARANCE, SPHERE
+from mjxgrasp.constants import CTRL_DIM, GRAVITY, MIN_GROUND_CLEARANCE, SPHERE
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env import frameworks as fw
 from mjxgrasp.env.config import EnvConfig
@@ -50,7 +50,6 @@ REFINE, LIFT, HOLD, ENDED = 0, 1, 2, 3
 TEST_PROTOCOL_FIELDS = ("contact_squeeze", "case_reset_tries", "retry_max_bow", "retry_min_pace")
 # increments of the command: wrist translation (3), wrist rotation (3), proximal fingers (3)
 ACTION_SIZE = CTRL_DIM
-GRAVITY = 9.81
 
 
 @jax.tree_util.register_dataclass

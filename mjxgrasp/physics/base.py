@@ -7,7 +7,14 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjxgrasp.constants import BOX, CTRL_DIM, CYLINDER, OBJECT_Y, SPAWN_CLEARANCE, SPHERE
+from mjxgrasp import constants
+from mjxgrasp.constants import (
+    BOX,
+    CTRL_DIM,
+    CYLINDER,
+    FLEX_RATIO,
+    SPHERE,
+)
 from mjxgrasp.physics.types import ContactReadout, PhysState
 from mjxgrasp.scene.mjcf import QPOS_INDEX, SceneConfig, build_mjcf, sphere_rest_height
 from mjxgrasp.scene.objects import (
@@ -75,8 +82,9 @@ class Physics:
     ) -> PhysState:
         """Fresh state: hand teleported to `wrist_pose` (B, 6: TCP x, y, z, roll, pitch, yaw in
         the world) with proximal joints at `finger_pos` (B, 3, default 0 = open; flexures at
-        20 %), at rest, commanded to hold that pose; object upright at rest at its spawn pose
-        (box/cylinder centre (0, 0.2, h/2 + 0.01), sphere resting in the mount) or `obj_pos`.
+        FLEX_RATIO times them), at rest, commanded to hold that pose; object upright at rest at
+        its spawn pose (box/cylinder centre (0, OBJECT_Y, h/2 + SPAWN_CLEARANCE), sphere
+        resting in the mount) or `obj_pos`.
         """
         b = self.batch_size
         wrist_pose = jnp.asarray(wrist_pose, jnp.float32)
@@ -95,7 +103,7 @@ class Physics:
     def step(self, state: PhysState, ctrl: jax.Array, n_substeps: int = 1) -> PhysState:
         """Advance every env by `n_substeps` physics steps under the 9-dim command `ctrl`
         (B, 9): wrist TCP target pose (x, y, z, roll, pitch, yaw, world) and the 3 proximal
-        joint targets (rad); flexures follow 20 % of the proximal targets, preshape holds 0."""
+        joint targets (rad); flexures follow FLEX_RATIO of the proximal targets, preshape holds 0."""
         ctrl = jnp.asarray(ctrl, jnp.float32)
         if ctrl.shape != (self.batch_size, CTRL_DIM):
             raise ValueError(
@@ -114,10 +122,12 @@ class Physics:
         """Object centre at spawn (B, 3)."""
         h = object_height(obj.type, obj.size)
         z = jnp.where(
-            obj.type == SPHERE, sphere_rest_height(obj.size[..., 0]), 0.5 * h + SPAWN_CLEARANCE
+            obj.type == SPHERE,
+            sphere_rest_height(obj.size[..., 0]),
+            0.5 * h + constants.SPAWN_CLEARANCE,
         )
         zeros = jnp.zeros_like(z)
-        return jnp.stack([zeros, zeros + OBJECT_Y, z], -1)
+        return jnp.stack([zeros, zeros + constants.OBJECT_Y, z], -1)
 
     # ---- helpers for back-ends ---------------------------------------------------------------
     def _check_obj(self, obj: ObjectParams) -> ObjectParams:
@@ -154,8 +164,8 @@ class Physics:
         qpos = qpos.at[:, w + 5].set(wrist[:, 3])
         for i in range(3):
             qpos = qpos.at[:, q[f"proximal_{i + 1}"]].set(finger[:, i])
-            qpos = qpos.at[:, q[f"flex_a_{i + 1}"]].set(0.2 * finger[:, i])
-            qpos = qpos.at[:, q[f"flex_b_{i + 1}"]].set(0.2 * finger[:, i])
+            qpos = qpos.at[:, q[f"flex_a_{i + 1}"]].set(FLEX_RATIO * finger[:, i])
+            qpos = qpos.at[:, q[f"flex_b_{i + 1}"]].set(FLEX_RATIO * finger[:, i])
         return qpos
 
     def object_fields(self, obj: ObjectParams) -> dict[str, jax.Array]:

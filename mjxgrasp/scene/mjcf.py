@@ -4,7 +4,7 @@ One XML per object type (MJX geom types are static). The hand is built of capsul
 every hand geom that can touch the object collides with boxes, cylinders and spheres in MJX-JAX
 (SPEC 9: box/mesh-cylinder is missing there). Frames:
 
-- world: z up, object at (0, 0.2, .) upright.
+- world: z up, object at (0, OBJECT_Y, .) upright (constants.py).
 - "wrist" body: its 6 joints (slide x, y, z; hinge z, y, x) are the TCP pose in the world:
   qpos[0:3] = TCP position, qpos[3:6] = (yaw, pitch, roll) ... stored as roll/pitch/yaw by
   the back-ends (R = Rz(yaw) Ry(pitch) Rx(roll), the ROS/URDF rpy convention).
@@ -22,10 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mjxgrasp import constants
 from mjxgrasp.constants import (
     BOX,
     CYLINDER,
     FINGER_CAPSULE_R,
+    GRAVITY,
     LINK_BODIES,
     MOUNT_PLATE_HALF,
     MOUNT_TILT,
@@ -39,6 +41,9 @@ from mjxgrasp.constants import (
 
 # collision bits: hand 1, object 2, ground/mount 4, hand housing 8
 _HAND, _OBJ, _GROUND, _HOUSING = 1, 2, 4, 8
+
+# the object geom's nominal half height (box and cylinder; rewritten per env)
+_NOMINAL_HALF_HEIGHT = 0.09
 
 _INTEGRATOR_XML = {"implicitfast": "implicitfast", "euler": "Euler", "implicit": "implicit"}
 
@@ -162,17 +167,21 @@ def build_mjcf(obj_type: int, config: SceneConfig | None = None, sensors: bool =
         raise ValueError(f"obj_type must be 0 (box), 1 (cylinder) or 2 (sphere), got {obj_type}")
     cfg = config or SceneConfig()
     tcp = TCP_IN_SHELL
+    # the object's and the mount's y, read when the scene is built (constants is their one home)
+    y = constants.OBJECT_Y
     # object geom with nominal figures (rewritten per env)
     obj_attr = (
         f'contype="{_OBJ}" conaffinity="{_HAND | _GROUND}" condim="{cfg.condim}" '
         f'friction="{cfg.friction}" rgba="0.85 0.45 0.2 1"'
     )
     if obj_type == BOX:
-        obj_geom = f'<geom name="object" type="box" size="0.035 0.035 0.09" {obj_attr}/>'
-        z0 = 0.09 + 0.01
+        hz = _NOMINAL_HALF_HEIGHT
+        obj_geom = f'<geom name="object" type="box" size="0.035 0.035 {hz}" {obj_attr}/>'
+        z0 = hz + constants.SPAWN_CLEARANCE
     elif obj_type == CYLINDER:
-        obj_geom = f'<geom name="object" type="cylinder" size="0.04 0.09" {obj_attr}/>'
-        z0 = 0.09 + 0.01
+        hz = _NOMINAL_HALF_HEIGHT
+        obj_geom = f'<geom name="object" type="cylinder" size="0.04 {hz}" {obj_attr}/>'
+        z0 = hz + constants.SPAWN_CLEARANCE
     else:
         obj_geom = f'<geom name="object" type="sphere" size="0.07" {obj_attr}/>'
         z0 = float(sphere_rest_height(0.07))
@@ -199,7 +208,7 @@ def build_mjcf(obj_type: int, config: SceneConfig | None = None, sensors: bool =
                 f'xyaxes="{ax}" contype="{_GROUND}" conaffinity="{_OBJ}" '
                 f'condim="{cfg.condim}" friction="{cfg.ground_friction}" rgba="0.5 0.5 0.55 1"/>'
             )
-        mount = f'<body name="mount" pos="0 0.2 0">{"".join(plates)}</body>'
+        mount = f'<body name="mount" pos="0 {y:.6g} 0">{"".join(plates)}</body>'
 
     fingers = []
     for idx in (1, 2, 3):
@@ -293,7 +302,7 @@ def build_mjcf(obj_type: int, config: SceneConfig | None = None, sensors: bool =
     cone = cfg.cone
     return f"""<mujoco model="reflex_{OBJECT_TYPES[obj_type]}">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
-  <option timestep="{cfg.timestep}" cone="{cone}" solver="{cfg.solver}" iterations="{cfg.iterations}"
+  <option timestep="{cfg.timestep}" gravity="0 0 {-GRAVITY:.6g}" cone="{cone}" solver="{cfg.solver}" iterations="{cfg.iterations}"
           ls_iterations="{cfg.ls_iterations}" noslip_iterations="{cfg.noslip_iterations}"
           integrator="{_INTEGRATOR_XML[cfg.integrator]}">
     <flag eulerdamp="disable"/>
@@ -310,7 +319,7 @@ def build_mjcf(obj_type: int, config: SceneConfig | None = None, sensors: bool =
     <geom name="ground" type="plane" size="1 1 0.05" material="grid" contype="{_GROUND}"
           conaffinity="{_OBJ}" condim="{cfg.condim}" friction="{cfg.ground_friction}"/>
     {mount}
-    <body name="object" pos="0 0.2 {z0:.6g}">
+    <body name="object" pos="0 {y:.6g} {z0:.6g}">
       <freejoint name="object"/>
       <inertial pos="0 0 0" mass="0.25" diaginertia="0.001 0.001 0.001"/>
       {obj_geom}
