@@ -229,7 +229,8 @@ class GraspRefineEnv:
     def reset_to_case(
         self, key: jax.Array, case: case_lib.GraspCase, resample_errors: bool = False
     ) -> State:
-        """Start episodes on given cases (batch of num_envs; slot types must match `self.types`).
+        """Start episodes on given cases (batch of num_envs; slot types must match `self.types`:
+        a mismatch raises, or under jit starts that slot failed and done).
 
         A reset that knocks the object over is redone along a varied approach (ApproachVariation):
         with a new wrist error too when `resample_errors` (training, up to `max_reset_tries`
@@ -250,6 +251,8 @@ class GraspRefineEnv:
                     "case object types must equal the env's slot types "
                     f"{self.types.tolist()}; build the env with types=<the cases' types>"
                 )
+        # under jit the types are known only at run time: a mismatched slot starts failed (done)
+        types_ok = case.object_type == jnp.asarray(self.types)
 
         max_tries = cfg.max_reset_tries if resample_errors else cfg.case_reset_tries
 
@@ -283,7 +286,7 @@ class GraspRefineEnv:
         carry = jax.lax.while_loop(lambda c: (c[0] < max_tries) & jnp.any(c[2]), attempt, carry)
         _, tries, still_bad, data, start, case, _ = carry
         readout = self.physics.sense(data)
-        finite = _finite_readout(readout)
+        finite = _finite_readout(readout) & types_ok
         obs = self._observe(readout, finite)
         zeros = jnp.zeros(self.num_envs)
         info = {

@@ -144,11 +144,14 @@ class Physics:
                     "obj.type must equal Physics.types (each env slot has a fixed object type); "
                     "draw objects with mjxgrasp.env.cases.sample_objects(key, physics.types)"
                 )
-        # the slot schedule is authoritative under jit
+        # under jit the types are not known until run time: a slot given another type than its
+        # own gets NaN sizes and mass, so its state is not finite and an env reads it as failed
+        ok = jnp.asarray(obj.type) == jnp.asarray(self.types)
+        nan = jnp.float32(jnp.nan)
         return ObjectParams(
             type=jnp.asarray(self.types),
-            size=jnp.asarray(obj.size, jnp.float32),
-            mass=jnp.asarray(obj.mass, jnp.float32),
+            size=jnp.where(ok[:, None], jnp.asarray(obj.size, jnp.float32), nan),
+            mass=jnp.where(ok, jnp.asarray(obj.mass, jnp.float32), nan),
             inertia_scale=jnp.asarray(obj.inertia_scale, jnp.float32),
         )
 
