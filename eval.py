@@ -2,7 +2,7 @@
 
 import sys
 
-from mjxgrasp.evaluate.cli import main
+from mjxgrasp.evaluate.__main__ import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,22 +1,18 @@
 """Offscreen rendering of scene states with the MuJoCo renderer (works without a GPU).
 
-Set MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa before importing mujoco on a machine without
-a display (scripts/test.sh does). Frames are rendered from qpos of any back-end's readout.
+Set MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa before mujoco is first imported on a machine
+without a display (eval.py's entry point, scripts/test.sh and the tests' conftest do; importing
+this module sets nothing). Frames are rendered from qpos of any back-end's readout.
 """
 
 from __future__ import annotations
 
-import os
+import imageio.v2 as imageio
+import mujoco
+import numpy as np
 
-os.environ.setdefault("MUJOCO_GL", "osmesa")
-os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
-
-import imageio.v2 as imageio  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from mjxgrasp.scene.mjcf import SceneConfig, build_mjcf  # noqa: E402
-from mjxgrasp.scene.objects import ObjectParams, geom_size  # noqa: E402
+from mjxgrasp.scene.mjcf import SceneConfig, build_mjcf
+from mjxgrasp.scene.objects import ObjectParams, geom_size
 
 
 def render_frames(

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.evaluate import report
 from mjxgrasp.evaluate.runner import TABLE_COLUMNS
 
@@ -222,7 +223,7 @@ def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
     # knocked over (and a finger at its limit), a finger at its limit, held; a retry's approach
     # is drawn for the batch, so a case's reset can differ in another batch (213 stands here)
     rows = (93, 7, 0)
-    suite = case_lib.load_cases(os.path.join(ROOT, "configs", "test_suite.csv"))
+    suite = case_lib.load_cases(default_suite_path())
     picked = jax.tree_util.tree_map(lambda x: np.asarray(x)[list(rows)], suite)
     case_lib.save_cases(tmp_path / "cases.csv", picked)
     out = tmp_path / "eval"
@@ -263,7 +264,7 @@ def test_episode_ends_name_the_rule_that_ended_each_early_refinement(tmp_path):
     from mjxgrasp.evaluate import cli
 
     actors = os.path.join(ROOT, "results", "study-40", "eval-suite", "actors")
-    suite = case_lib.load_cases(os.path.join(ROOT, "configs", "test_suite.csv"))
+    suite = case_lib.load_cases(default_suite_path())
     picked = jax.tree_util.tree_map(lambda x: np.asarray(x)[[167, 239, 0]], suite)
     case_lib.save_cases(tmp_path / "cases.csv", picked)
     out = tmp_path / "eval"

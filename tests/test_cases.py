@@ -7,12 +7,12 @@ import jax
 import numpy as np
 import pytest
 
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.env import cases as C
 
 PAPER = (
     pathlib.Path(__file__).resolve().parents[2] / "shared" / "reference" / "paper_test_cases.csv"
 )
-REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
 def _paper_path() -> pathlib.Path:
@@ -81,8 +81,8 @@ def test_generated_suite_is_deterministic_and_seeded():
     assert not np.allclose(a.wrist_error, c.wrist_error)
 
 
-def test_committed_suite_is_the_seeded_generator_output():
-    committed = C.load_cases(REPO / "configs" / "test_suite.csv")
+def test_packaged_suite_is_the_seeded_generator_output():
+    committed = C.load_cases(default_suite_path())
     generated = C.generate_test_suite(seed=0)
     np.testing.assert_allclose(committed.wrist_error, generated.wrist_error, atol=1e-15)
     np.testing.assert_allclose(committed.dims, generated.dims, atol=1e-15)

@@ -17,6 +17,7 @@ from scipy import stats as scipy_stats
 
 from mjxgrasp import provenance
 from mjxgrasp.agent.networks import NetworkConfig, actor_apply, init_actor
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.evaluate import cli, merge, report, runner
@@ -26,7 +27,7 @@ from mjxgrasp.evaluate.stats import paired_t_test, success_rate
 from mjxgrasp.train.config import StudyConfig, config_from_dict
 from mjxgrasp.train.study import run_study
 
-SUITE = os.path.join(os.path.dirname(__file__), "..", "configs", "test_suite.csv")
+SUITE = str(default_suite_path())
 
 
 def test_paired_t_test_matches_scipy():

@@ -1,5 +1,9 @@
 """Command line of eval.py: test a run's models (or exported actors, or a baseline) on a case suite
-and write cases.csv, summary.json, summary.md, plots, and optionally videos and exported actors."""
+and write cases.csv, summary.json, summary.md, plots, and optionally videos and exported actors.
+
+Importing it changes nothing in the process: the offscreen GL back-end for `--render` is chosen
+by the entry point (`mjxgrasp.evaluate.__main__.main`, behind eval.py, `python -m
+mjxgrasp.evaluate` and `mjxgrasp-eval`) before mujoco is first imported."""
 
 from __future__ import annotations
 
@@ -9,13 +13,10 @@ import shlex
 import sys
 import time
 
-# offscreen rendering needs the GL back-end chosen before mujoco is first imported
-os.environ.setdefault("MUJOCO_GL", "osmesa")
-os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
-
 import jax  # noqa: E402
 
 from mjxgrasp import provenance  # noqa: E402
+from mjxgrasp.data import default_suite_path  # noqa: E402
 from mjxgrasp.env import cases as case_lib  # noqa: E402
 from mjxgrasp.evaluate import export, report, runner  # noqa: E402
 from mjxgrasp.evaluate import plots as plot_lib  # noqa: E402
@@ -28,9 +29,7 @@ from mjxgrasp.train.config import StudyConfig  # noqa: E402
 from mjxgrasp.train.frameworks import parse_frameworks  # noqa: E402
 
 # the project's seeded 240-case suite (mjxgrasp.env.cases.generate_test_suite, seed 0)
-DEFAULT_CASES = os.path.normpath(
-    os.path.join(os.path.dirname(__file__), "..", "..", "configs", "test_suite.csv")
-)
+DEFAULT_CASES = str(default_suite_path())
 MASS_BINS = 3
 
 
@@ -59,7 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--cases",
         default=DEFAULT_CASES,
-        help="case file in the format of paper_test_cases.csv; the default is configs/test_suite.csv",
+        help="case file in the format of paper_test_cases.csv; the default is the packaged suite "
+        "(mjxgrasp/data/test_suite.csv)",
     )
     parser.add_argument(
         "--suite-seed",
