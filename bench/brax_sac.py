@@ -2,7 +2,7 @@
 
 Both train `--seeds` models of the epsdelta-full framework for `--steps` env steps each (3 envs
 per model, MuJoCo C), then every model is evaluated on the project's 240-case suite
-(configs/test_suite.csv) and on a fresh suite drawn from `--fresh-seed`. brax's trainer takes
+(mjxgrasp/data/test_suite.csv) and on a fresh suite drawn from `--fresh-seed`. brax's trainer takes
 one model per call (its seeds run one after another, each compiled anew); ours trains all seeds
 in one vmapped program. Printed, one line each: training env steps/s after compilation (brax's
 own `training/sps` of its later epochs; ours timed over chunks after the first) per model and in
@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import os
 import statistics
 import time
 
@@ -28,14 +27,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjxgrasp.env import EnvConfig, GraspRefineEnv, wrap_for_brax_training
+from mjxgrasp.data import default_suite_path
+from mjxgrasp.env import EnvConfig, GraspRefineEnv, jax_compat, wrap_for_brax_training
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.evaluate.runner import ModelGroup, evaluate_groups, trained_policy
 from mjxgrasp.train.config import config_from_dict
 from mjxgrasp.train.study import Study
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SUITE = os.path.join(ROOT, "configs", "test_suite.csv")
+SUITE = str(default_suite_path())
 LEARNING_STARTS = 100
 CHUNK_ITERS = 5
 
@@ -93,28 +92,29 @@ def train_brax(steps: int, seeds: int):
     started = time.perf_counter()
     for seed in range(seeds):
         seen = []
-        make_policy, params, _ = sac.train(
-            environment=env,
-            wrap_env_fn=wrap_for_brax_training,
-            episode_length=length,
-            num_timesteps=steps,
-            num_envs=3,
-            num_eval_envs=3,
-            batch_size=64,
-            learning_rate=1e-4,
-            discounting=0.99,
-            tau=1e-4,
-            min_replay_size=LEARNING_STARTS,
-            max_replay_size=steps,
-            grad_updates_per_step=3,
-            network_factory=functools.partial(
-                sac_networks.make_sac_networks, hidden_layer_sizes=(256, 256)
-            ),
-            num_evals=4,
-            deterministic_eval=True,
-            seed=seed,
-            progress_fn=lambda step, m, seen=seen: seen.append(dict(m)),
-        )
+        with jax_compat():  # brax's trainers call jax.device_put_replicated
+            make_policy, params, _ = sac.train(
+                environment=env,
+                wrap_env_fn=wrap_for_brax_training,
+                episode_length=length,
+                num_timesteps=steps,
+                num_envs=3,
+                num_eval_envs=3,
+                batch_size=64,
+                learning_rate=1e-4,
+                discounting=0.99,
+                tau=1e-4,
+                min_replay_size=LEARNING_STARTS,
+                max_replay_size=steps,
+                grad_updates_per_step=3,
+                network_factory=functools.partial(
+                    sac_networks.make_sac_networks, hidden_layer_sizes=(256, 256)
+                ),
+                num_evals=4,
+                deterministic_eval=True,
+                seed=seed,
+                progress_fn=lambda step, m, seen=seen: seen.append(dict(m)),
+            )
         later = [float(m["training/sps"]) for m in seen if "training/sps" in m][1:]
         rates.append(statistics.median(later) if later else float("nan"))
         print(

@@ -21,16 +21,16 @@ def use_cpu_devices(count: int | None = None) -> int:
     """
     if count is not None and (not isinstance(count, int) or count < 1):
         raise ValueError(f"cpu device count must be a positive int, got {count!r}")
-    from jax._src import xla_bridge
-
-    if xla_bridge.backends_are_initialized():
+    want = (os.cpu_count() or 1) if count is None else count
+    try:
+        # jax refuses a changed count once it has made its devices (a RuntimeError)
+        jax.config.update("jax_num_cpu_devices", want)
+    except RuntimeError:
         have = len(jax.devices("cpu"))
         if count is None or count == have:
             return have
         raise RuntimeError(
             f"{count} CPU devices asked after JAX made its {have}: the count must be set before "
             "JAX's first use of a device"
-        )
-    count = (os.cpu_count() or 1) if count is None else count
-    jax.config.update("jax_num_cpu_devices", count)
-    return count
+        ) from None
+    return want

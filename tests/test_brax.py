@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mjxgrasp.env import EnvConfig, GraspRefineEnv, wrap_for_brax_training
-from mjxgrasp.env.brax_training import BraxTrainingEnv, install_jax_compat
+from mjxgrasp.env.brax_training import BraxTrainingEnv, jax_compat
 
 EPISODE = 27
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -154,29 +154,39 @@ def test_the_docs_recipe_runs_inside_scan(grasp_env):
     assert np.all(np.isfinite(np.asarray(scope["state"].obs)))
 
 
-def test_jax_compat_puts_back_device_put_replicated():
-    install_jax_compat()
-    tree = {"a": jnp.arange(3.0), "b": jnp.ones((2, 2))}
-    out = jax.device_put_replicated(tree, jax.local_devices()[:1])
+def test_jax_compat_puts_back_device_put_replicated_for_its_block_only():
+    had = hasattr(jax, "device_put_replicated")
+    with jax_compat():
+        tree = {"a": jnp.arange(3.0), "b": jnp.ones((2, 2))}
+        out = jax.device_put_replicated(tree, jax.local_devices()[:1])
+        with jax_compat():  # nested blocks keep it until the outer one ends
+            pass
+        assert hasattr(jax, "device_put_replicated")
     assert out["a"].shape == (1, 3) and out["b"].shape == (1, 2, 2)
     np.testing.assert_array_equal(np.asarray(out["a"][0]), [0.0, 1.0, 2.0])
     assert jax.pmap(lambda x: x * 2)(out["a"]).shape == (1, 3)
+    # the rest of the process sees jax as it is, also after a block that raised
+    assert hasattr(jax, "device_put_replicated") == had
+    with pytest.raises(KeyError), jax_compat():
+        raise KeyError("inside")
+    assert hasattr(jax, "device_put_replicated") == had
 
 
 def _train_with_brax(train, **settings) -> list[float]:
     """Run a brax trainer on the 3-slot env through wrap_for_brax_training; returns its
     evaluation rewards (each checked finite) after checking the trained parameters finite."""
     seen = []
-    _, params, _ = train(
-        wrap_env_fn=wrap_for_brax_training,
-        episode_length=EPISODE,
-        num_envs=3,
-        num_eval_envs=3,
-        num_evals=2,
-        seed=0,
-        progress_fn=lambda step, m: seen.append(dict(m)),
-        **settings,
-    )
+    with jax_compat():
+        _, params, _ = train(
+            wrap_env_fn=wrap_for_brax_training,
+            episode_length=EPISODE,
+            num_envs=3,
+            num_eval_envs=3,
+            num_evals=2,
+            seed=0,
+            progress_fn=lambda step, m: seen.append(dict(m)),
+            **settings,
+        )
     assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(params))
     rewards = [float(m["eval/episode_reward"]) for m in seen if "eval/episode_reward" in m]
     assert rewards and all(math.isfinite(r) for r in rewards)

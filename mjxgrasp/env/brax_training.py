@@ -21,12 +21,16 @@ one key per env (`num_envs` of them) and step it inside `lax.scan`, reading `don
 
 The inner GraspRefineEnv `State` is the brax State's `pipeline_state`.
 
-brax 0.14.2, the newest brax, calls `jax.device_put_replicated`, which jax 0.10 removed;
-`wrap_for_brax_training` puts it back (`install_jax_compat`, the one patch; tests/test_brax.py).
+brax 0.14.2, the newest brax, calls `jax.device_put_replicated`, which jax 0.10 removed; run
+its trainers inside `jax_compat()`, which puts the function back for the block only
+(tests/test_brax.py).
 """
 
 from __future__ import annotations
 
+import contextlib
+import threading
+from collections.abc import Iterator
 from typing import Any
 
 import jax
@@ -53,13 +57,32 @@ def _device_put_replicated(x: Any, devices: list) -> Any:
     return jax.tree_util.tree_map(put, x)
 
 
-def install_jax_compat() -> None:
-    """Give jax back `device_put_replicated` where it lacks it (jax >= 0.10), for brax 0.14's
-    trainers (brax issue 671); a jax that has it is left alone."""
+_COMPAT_LOCK = threading.Lock()
+_COMPAT_USERS = 0
+
+
+@contextlib.contextmanager
+def jax_compat() -> Iterator[None]:
+    """Within the block, jax has `device_put_replicated` (removed in jax 0.10), which brax 0.14's
+    trainers call (brax issue 671): run them inside it, ``with jax_compat(): sac.train(...)``.
+
+    A jax that has the function is left alone; else it is added on entry and removed when the
+    last block (of any thread) ends, also when the block raised, so the rest of the process
+    sees jax as it is."""
+    global _COMPAT_USERS
+    with _COMPAT_LOCK:
+        if _COMPAT_USERS == 0 and not hasattr(jax, "device_put_replicated"):
+            jax.device_put_replicated = _device_put_replicated
+        _COMPAT_USERS += 1
     try:
-        jax.device_put_replicated  # noqa: B018
-    except AttributeError:
-        jax.device_put_replicated = _device_put_replicated
+        yield
+    finally:
+        with _COMPAT_LOCK:
+            _COMPAT_USERS -= 1
+            if _COMPAT_USERS == 0 and vars(jax).get("device_put_replicated") is (
+                _device_put_replicated
+            ):
+                del jax.device_put_replicated
 
 
 def _key_data(rng: jax.Array) -> jax.Array:
@@ -247,5 +270,4 @@ def wrap_for_brax_training(
         raise ValueError("vision is not supported: GraspRefineEnv observes joints and contacts")
     if kwargs:
         raise TypeError(f"unexpected arguments {sorted(kwargs)} for wrap_for_brax_training")
-    install_jax_compat()
     return BraxTrainingEnv(env, episode_length, action_repeat)

@@ -2,9 +2,10 @@
 
 Batched `jax.scipy.linalg.cho_factor` (LAPACK potrf under vmap) hung at random calls on this
 CPU (SPEC 9); MJX calls it for the mass matrix (smooth.factor_m / solve_m, implicit) and in
-the Newton solver. `unrolled_cholesky()` swaps cho_factor/cho_solve for the pure-JAX versions
-below during tracing only (the swap is undone on exit, so nothing else in the process sees it).
-For the small dense systems here (nv = 23) the loops are cheap.
+the Newton solver. `unrolled_cholesky()` gives the pure-JAX versions below to the code that
+MJX traces inside the block, in that thread only: other threads get the originals, and after
+the block every caller does (MJX looks the functions up on jax.scipy.linalg, so the swap is
+made there). For the small dense systems here (nv = 23) the loops are cheap.
 """
 
 from __future__ import annotations
@@ -15,8 +16,6 @@ from collections.abc import Iterator
 
 import jax
 import jax.numpy as jnp
-
-_LOCK = threading.RLock()
 
 
 def cholesky_lower(a: jax.Array) -> jax.Array:
@@ -71,14 +70,61 @@ def cho_solve(c_and_lower, b, overwrite_b: bool = False, check_finite: bool = Tr
     return _solve_upper(jnp.swapaxes(lo, -1, -2), y)
 
 
+class _Swap:
+    """While any thread is inside `unrolled_cholesky()`, jax.scipy.linalg's cho_factor and
+    cho_solve are dispatchers: the unrolled versions for the threads inside the block, the
+    originals for every other thread. The last thread out puts the originals back."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.users = 0
+        self.local = threading.local()
+        self.original: tuple = ()
+
+    def inside(self) -> bool:
+        return getattr(self.local, "depth", 0) > 0
+
+    def enter(self) -> None:
+        mod = jax.scipy.linalg
+        with self.lock:
+            if self.users == 0:
+                self.original = (mod.cho_factor, mod.cho_solve)
+                mod.cho_factor, mod.cho_solve = _cho_factor_dispatch, _cho_solve_dispatch
+            self.users += 1
+        self.local.depth = getattr(self.local, "depth", 0) + 1
+
+    def exit(self) -> None:
+        self.local.depth -= 1
+        mod = jax.scipy.linalg
+        with self.lock:
+            self.users -= 1
+            if self.users == 0:
+                # `original` stays set: a dispatcher fetched just before this still calls it
+                mod.cho_factor, mod.cho_solve = self.original
+
+
+_SWAP = _Swap()
+
+
+def _cho_factor_dispatch(*args, **kwargs):
+    if _SWAP.inside():
+        return cho_factor(*args, **kwargs)
+    return _SWAP.original[0](*args, **kwargs)
+
+
+def _cho_solve_dispatch(*args, **kwargs):
+    if _SWAP.inside():
+        return cho_solve(*args, **kwargs)
+    return _SWAP.original[1](*args, **kwargs)
+
+
 @contextlib.contextmanager
 def unrolled_cholesky() -> Iterator[None]:
-    """Within the block, jax.scipy.linalg.cho_factor/cho_solve are the unrolled versions."""
-    mod = jax.scipy.linalg
-    with _LOCK:
-        old = (mod.cho_factor, mod.cho_solve)
-        mod.cho_factor, mod.cho_solve = cho_factor, cho_solve
-        try:
-            yield
-        finally:
-            mod.cho_factor, mod.cho_solve = old
+    """Within the block (in this thread; nested blocks and other threads' blocks are fine),
+    jax.scipy.linalg.cho_factor/cho_solve are the unrolled versions; after the last block, in
+    every thread, they are the originals again (also when the block raised)."""
+    _SWAP.enter()
+    try:
+        yield
+    finally:
+        _SWAP.exit()

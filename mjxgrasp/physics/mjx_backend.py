@@ -9,25 +9,53 @@ while tracing (physics.cholesky), which cures the batched-LAPACK hang seen on th
 
 from __future__ import annotations
 
+import importlib.metadata
 import warnings
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
-from mujoco.mjx._src import collision_driver
 
 from mjxgrasp.physics.base import TracedPhysics
 from mjxgrasp.physics.cholesky import unrolled_cholesky
 from mjxgrasp.physics.types import aggregate_readout, full_ctrl
 from mjxgrasp.scene.mjcf import LINK_BODIES
 
+# the versions whose private collision internals `contact_slot_geoms` reads (tests/test_patches.py
+# checks it against MJX's own collision pass); any other version takes that pass instead
+VERIFIED_VERSIONS = {"mujoco": "4.0.1", "mujoco-mjx": "3.17.0"}
+
+
+def installed_versions() -> dict[str, str]:
+    """The installed versions of the packages in VERIFIED_VERSIONS."""
+    return {name: importlib.metadata.version(name) for name in VERIFIED_VERSIONS}
+
 
 def contact_slot_geoms(m) -> np.ndarray:
     """(ncon, 2) geom ids of MJX's fixed contact buffer, in the order mjx collision() emits.
 
-    Mirrors collision_driver.collision: groups in _geom_groups order, each pair repeated by its
+    The one reader of MJX's private collision internals: on the verified versions the order is
+    worked out from them (instant); on any other version it is read from a jitted kinematics and
+    collision pass of the model (seconds), with a warning."""
+    if installed_versions() == VERIFIED_VERSIONS:
+        try:
+            return _slot_geoms_from_internals(m)
+        except (ImportError, AttributeError, KeyError, TypeError):  # the internals moved
+            pass
+    warnings.warn(
+        f"MJX's contact slots are read from a collision pass: {installed_versions()} are not "
+        f"the versions verified for reading them directly ({VERIFIED_VERSIONS})",
+        stacklevel=2,
+    )
+    return _slot_geoms_from_collision(m)
+
+
+def _slot_geoms_from_internals(m) -> np.ndarray:
+    """Mirrors collision_driver.collision: groups in _geom_groups order, each pair repeated by its
     collision function's ncon, then concatenated by ascending condim (no culling is set)."""
+    from mujoco.mjx._src import collision_driver
+
     by_condim: dict[int, list[np.ndarray]] = {}
     for key, geoms in collision_driver._geom_groups(m).items():
         g = np.asarray(geoms)[:, :2]
@@ -35,6 +63,14 @@ def contact_slot_geoms(m) -> np.ndarray:
         by_condim.setdefault(key.condim, []).append(np.repeat(g, ncon, axis=0))
     out = [np.concatenate(by_condim[c]) for c in sorted(by_condim)]
     return np.concatenate(out) if out else np.zeros((0, 2), int)
+
+
+def _slot_geoms_from_collision(m) -> np.ndarray:
+    """The contact buffer's geom ids after mjx.kinematics and mjx.collision at qpos0 (every slot
+    carries its pair's ids, touching or not)."""
+    mx = mjx.put_model(m)
+    geom = jax.jit(lambda d: mjx.collision(mx, mjx.kinematics(mx, d))._impl.contact.geom)
+    return np.asarray(geom(mjx.make_data(m))).astype(int)
 
 
 class MjxPhysics(TracedPhysics):
