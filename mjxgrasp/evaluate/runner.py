@@ -369,9 +369,14 @@ def make_evaluator(
         raise ValueError(
             f"columns must name outcome columns, got {list(columns)}; valid: {OUTCOME_COLUMNS}"
         )
-    chunk = models_per_pass or max(1, MAX_ENVS_PER_PASS // max(1, cases.num_cases))
-    if chunk < 1:
-        raise ValueError(f"models_per_pass must be >= 1, got {models_per_pass}")
+    if models_per_pass is None:
+        chunk = max(1, MAX_ENVS_PER_PASS // max(1, cases.num_cases))
+    elif isinstance(models_per_pass, bool) or not isinstance(models_per_pass, (int, np.integer)):
+        raise ValueError(f"models_per_pass must be an int >= 1 or None, got {models_per_pass!r}")
+    elif models_per_pass < 1:
+        raise ValueError(f"models_per_pass must be >= 1 (or None), got {models_per_pass}")
+    else:
+        chunk = int(models_per_pass)
     _check_policy(policy)
     if not groups:
         raise ValueError("nothing to evaluate: no model groups")

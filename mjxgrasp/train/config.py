@@ -237,6 +237,8 @@ def _to_plain(value: Any) -> Any:
     return value
 
 
+# the one definition of each named preset (train.py --preset NAME; a config file of the same keys
+# gives the same config)
 PRESETS: dict[str, dict[str, Any]] = {
     # a few minutes on a 2-core CPU: 2 frameworks x 2 seeds, a few episodes each
     "smoke": {
@@ -294,7 +296,7 @@ def _check_types(section: str, given: dict, cls) -> None:
     for key, value in given.items():
         if dataclasses.is_dataclass(hints.get(key)):
             continue
-        # frameworks may also be one comma-separated string (configs/smoke.toml)
+        # frameworks may also be one comma-separated string ("epsdelta-full,epsdelta-none")
         allowed = (str, list, tuple) if key == "frameworks" else _allowed(hints[key])
         ok = isinstance(value, allowed) and not (isinstance(value, bool) and bool not in allowed)
         if not ok:
