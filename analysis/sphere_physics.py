@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.constants import SPHERE
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.grasp_env import ACTION_SIZE
@@ -118,7 +119,7 @@ def run_variant(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cases", default="configs/test_suite.csv")
+    parser.add_argument("--cases", default=str(default_suite_path()))
     parser.add_argument("--variant", action="append", help="name:scene.k=v,env.k=v (repeatable)")
     parser.add_argument(
         "--action", help="9 comma-separated values in [-1, 1] for the first --action-steps steps"

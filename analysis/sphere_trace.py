@@ -20,6 +20,7 @@ import numpy as np
 from sphere_physics import parse_variant
 
 from mjxgrasp.constants import SPHERE
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.grasp_env import GraspRefineEnv
@@ -31,7 +32,7 @@ HZ = 10.0
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cases", default="configs/test_suite.csv")
+    parser.add_argument("--cases", default=str(default_suite_path()))
     parser.add_argument("--count", type=int, default=2, help="zero-error spheres to print")
     parser.add_argument("--variant", default="baseline:", help="as in sphere_physics.py")
     args = parser.parse_args()

@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.grasp_env import GraspRefineEnv, _tilt_angle
@@ -104,7 +105,7 @@ def one_step() -> None:
 
 
 def resets(indices: list[int], scene: dict) -> None:
-    cases = case_lib.load_cases("configs/test_suite.csv")
+    cases = case_lib.load_cases(default_suite_path())
     sub = jax.tree.map(lambda x: np.asarray(x)[np.asarray(indices)], cases)
     batch = case_lib.to_jax(sub)
     types = np.asarray(sub.object_type, np.int32)

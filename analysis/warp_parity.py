@@ -29,13 +29,14 @@ import jax
 import numpy as np
 
 from mjxgrasp.constants import OBJECT_TYPES
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.cases import sample_objects
 from mjxgrasp.env.grasp_script import object_ground_truth, scripted_grasp
 from mjxgrasp.evaluate import report, runner
 from mjxgrasp.physics import make_physics
 
-DEFAULT_CASES = os.path.join(os.path.dirname(__file__), "..", "configs", "test_suite.csv")
+DEFAULT_CASES = str(default_suite_path())
 
 
 def zero_action_table(cases: case_lib.GraspCase, physics: str) -> tuple[dict, float]:

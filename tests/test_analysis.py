@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.evaluate import export, report
 from mjxgrasp.evaluate.runner import TABLE_COLUMNS
 from mjxgrasp.train.config import StudyConfig
@@ -182,7 +183,7 @@ def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
     # knocked over (and a finger at its limit), a finger at its limit, held; a retry's approach
     # is drawn for the batch, so a case's reset can differ in another batch (213 stands here)
     rows = (93, 7, 0)
-    suite = case_lib.load_cases(os.path.join(ROOT, "configs", "test_suite.csv"))
+    suite = case_lib.load_cases(default_suite_path())
     picked = jax.tree_util.tree_map(lambda x: np.asarray(x)[list(rows)], suite)
     case_lib.save_cases(tmp_path / "cases.csv", picked)
     out = tmp_path / "eval"
@@ -236,7 +237,7 @@ def test_episode_ends_name_the_rule_that_ended_each_early_refinement(tmp_path):
     from mjxgrasp.evaluate import cli
 
     actors = _closing_export(tmp_path / "actors")
-    suite = case_lib.load_cases(os.path.join(ROOT, "configs", "test_suite.csv"))
+    suite = case_lib.load_cases(default_suite_path())
     picked = jax.tree_util.tree_map(lambda x: np.asarray(x)[[167, 239, 0]], suite)
     case_lib.save_cases(tmp_path / "cases.csv", picked)
     out = tmp_path / "eval"

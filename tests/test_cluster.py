@@ -16,6 +16,7 @@ import pytest
 
 from mjxgrasp.cluster import cli, plan, slurm
 from mjxgrasp.cluster.local import LocalCluster, missing_programs
+from mjxgrasp.data import default_suite_path
 
 REPO = plan.REPO
 # 2 frameworks x 2 seeds, 4 iterations of one chunk each and a checkpoint after every chunk: the
@@ -84,7 +85,7 @@ def _tiny_files(tmp_path):
     config = tmp_path / "tiny.toml"
     config.write_text(TINY)
     # one case per object type from the project's suite: a dependent evaluation in seconds
-    with open(os.path.join(REPO, "configs", "test_suite.csv")) as handle:
+    with open(default_suite_path()) as handle:
         header, *rows = handle.read().splitlines()
     chosen = {}
     for row in rows:

@@ -453,7 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--suite",
         action="append",
         default=None,
-        help="evaluate on: suite (configs/test_suite.csv), seed:N (a fresh suite from seed N) "
+        help="evaluate on: suite (the project's 240 cases), seed:N (a fresh suite from seed N) "
         "or a case file; repeatable; None means suite",
     )
     submit.add_argument("--no-eval", action="store_true", help="collect only")

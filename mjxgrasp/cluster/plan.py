@@ -18,6 +18,7 @@ import shlex
 import sys
 from typing import Any
 
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.evaluate import export
 
 STUDY_FILE = "study.json"
@@ -58,13 +59,13 @@ def split_parts(frameworks: tuple[str, ...], seeds: int, seeds_per_task: int) ->
 
 
 def parse_suite(value: str) -> dict[str, Any]:
-    """An evaluation suite: 'suite' (configs/test_suite.csv), 'seed:N' (a fresh suite drawn
+    """An evaluation suite: 'suite' (the project's 240 cases, mjxgrasp/data/test_suite.csv), 'seed:N' (a fresh suite drawn
     from N, eval.py --suite-seed) or a case file (CSV in the format of paper_test_cases.csv).
     Returns {"name", "args"}: its folder under RUN/eval and its eval.py arguments."""
     if value == "suite":
         return {
             "name": "suite",
-            "args": ["--cases", os.path.join(REPO, "configs", "test_suite.csv")],
+            "args": ["--cases", str(default_suite_path())],
         }
     match = re.fullmatch(r"seed:(\d+)", value)
     if match:
@@ -73,7 +74,7 @@ def parse_suite(value: str) -> dict[str, Any]:
         name = os.path.basename(value).removesuffix(".csv")
         return {"name": name, "args": ["--cases", os.path.abspath(value)]}
     raise ValueError(
-        f"suite {value!r}: must be 'suite' (configs/test_suite.csv), 'seed:N' (a fresh suite "
+        f"suite {value!r}: must be 'suite' (the project's 240 cases, mjxgrasp/data/test_suite.csv), 'seed:N' (a fresh suite "
         "drawn from seed N) or an existing case file NAME.csv"
     )
 

@@ -27,6 +27,7 @@ import time
 
 import numpy as np
 
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.evaluate import runner
@@ -75,7 +76,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     suites = {
-        "project suite": case_lib.load_cases(os.path.join(ROOT, "configs", "test_suite.csv")),
+        "project suite": case_lib.load_cases(default_suite_path()),
         "thesis's cases": case_lib.load_cases(THESIS_CASES),
         **{f"fresh suite {s}": case_lib.generate_test_suite(s) for s in args.fresh},
     }

@@ -49,7 +49,7 @@ eval_part() {
         out=$results/eval-parts/$suite/$framework
         [[ -f $out/summary.json && -f $out/cases.csv.gz ]] && continue
         case $suite in
-        suite) cases=(--cases configs/test_suite.csv) ;;
+        suite) cases=(--cases mjxgrasp/data/test_suite.csv) ;;
         paper) cases=(--cases "$paper") ;;
         fresh-*) cases=(--suite-seed "${suite#fresh-}") ;;
         esac
