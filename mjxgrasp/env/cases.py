@@ -412,3 +412,88 @@ def to_jax(cases: GraspCase, dtype=jnp.float32) -> GraspCase:
         trans_l2_error=jnp.asarray(cases.trans_l2_error, dtype),
         rot_l2_error=jnp.asarray(cases.rot_l2_error, dtype),
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# Redrawing a knocked-over test case's wrist error (the public code's gen_valid_wrist_error_from_l2).
+
+# the redraws' keys derive from this seed and the case's values only
+REDRAW_SEED = 34
+
+
+def case_keys(cases: GraspCase) -> jax.Array:
+    """One key per case (B,) from the case's own values (type, dims, mass, inertia, wrist error,
+    nominal norms as float32 bits), not its row: the same case gets the same redraws in any
+    suite, at any position."""
+    values = jnp.concatenate(
+        [
+            jnp.asarray(cases.object_type, jnp.float32)[:, None],
+            jnp.asarray(cases.dims, jnp.float32),
+            jnp.asarray(cases.mass, jnp.float32)[:, None],
+            jnp.asarray(cases.inertia_scale, jnp.float32)[:, None],
+            jnp.asarray(cases.wrist_error, jnp.float32),
+            jnp.asarray(cases.trans_l2_error, jnp.float32)[:, None],
+            jnp.asarray(cases.rot_l2_error, jnp.float32)[:, None],
+        ],
+        -1,
+    )
+    bits = jax.lax.bitcast_convert_type(values, jnp.uint32)
+
+    def one(row):
+        key, _ = jax.lax.scan(lambda k, b: (jax.random.fold_in(k, b), None), base, row)
+        return key
+
+    base = jax.random.key(REDRAW_SEED)
+    return jax.vmap(one)(bits)
+
+
+def _vectors_with_norm(key: jax.Array, norm: jax.Array, limit: float, count: int):
+    """`count` candidate 3-vectors (B, count, 3) of L2 norm `norm` (B,): x, z uniform in
+    [0, +/-norm] clipped to +/-limit, y of random sign completes the norm; and whether each is
+    valid (y real and within +/-limit)."""
+    key_u, key_s = jax.random.split(key)
+    shape = norm.shape + (count,)
+    u = jax.random.uniform(key_u, shape + (2,))
+    signs = jnp.where(jax.random.bernoulli(key_s, 0.5, shape + (3,)), 1.0, -1.0)
+    xz = jnp.clip(u * norm[:, None, None] * signs[..., :2], -limit, limit)
+    rest = norm[:, None] ** 2 - jnp.sum(xz**2, -1)
+    y = jnp.sqrt(jnp.maximum(rest, 0.0)) * signs[..., 2]
+    ok = (rest >= 0.0) & (jnp.abs(y) <= limit)
+    return jnp.stack([xz[..., 0], y, xz[..., 1]], -1), ok
+
+
+def redraw_error(
+    keys: jax.Array, cases: GraspCase, ranges: SamplingRanges = SamplingRanges(), count: int = 64
+) -> jax.Array:
+    """New wrist errors (B, 6) with each case's two nominal L2 norms on the same object, as the
+    public code's gen_valid_wrist_error_from_l2: each vector's x, z uniform in [0, +/-norm]
+    (clipped to the limit), y completing the norm within the limit, the translation clearing the
+    ground (`ground_clearance`). The first valid of `count` candidates per case from its key
+    (B,); a case with none keeps its own error (same norms). Jit-able."""
+    trans_norm = jnp.asarray(cases.trans_l2_error, jnp.float32)
+    rot_norm = jnp.asarray(cases.rot_l2_error, jnp.float32)
+
+    def one(key):
+        key_t, key_r = jax.random.split(key)
+        return key_t, key_r
+
+    key_t, key_r = jax.vmap(one)(keys)
+
+    def draw(k, norm, limit):
+        vectors, ok = jax.vmap(lambda kk, n: _vectors_with_norm(kk, n[None], limit, count))(k, norm)
+        return vectors[:, 0], ok[:, 0]
+
+    trans, trans_ok = draw(key_t, trans_norm, ranges.max_translation_error)
+    rot, rot_ok = draw(key_r, rot_norm, ranges.max_rotation_error)
+    height = object_height(jnp.asarray(cases.object_type), jnp.asarray(cases.dims, jnp.float32))
+    trans_ok &= ground_clearance(height[:, None], trans[..., 1]) >= MIN_GROUND_CLEARANCE
+    given = jnp.asarray(cases.wrist_error, jnp.float32)
+
+    def first(vectors, ok, fallback):
+        index = jnp.argmax(ok, axis=1)
+        chosen = jnp.take_along_axis(vectors, index[:, None, None], 1)[:, 0]
+        return jnp.where(jnp.any(ok, axis=1)[:, None], chosen, fallback)
+
+    return jnp.concatenate(
+        [first(trans, trans_ok, given[:, :3]), first(rot, rot_ok, given[:, 3:])], -1
+    )

@@ -15,6 +15,10 @@ from mjxgrasp.env import frameworks as fw
 from mjxgrasp.physics import check_backend
 from mjxgrasp.scene.mjcf import SceneConfig
 
+CLOSE_RULES = ("measured", "squeeze")
+CASE_RETRIES = ("redraw", "approach")
+KNOCK_TESTS = ("euler-l1", "tilt")
+
 
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
@@ -46,7 +50,7 @@ class EnvConfig:
     reward_chunks: int = 2
     mu: float = 1.0
     num_cone_edges: int = 4
-    # initialisation stage
+    # initialisation stage (docs/env.md, "The reset")
     retreat_position: tuple[float, float, float] = (
         0.0,
         0.0,
@@ -54,22 +58,35 @@ class EnvConfig:
     )  # the original's waypoint, world
     approach_time: float = 1.0  # s, retreat -> erroneous pose, linear in position
     approach_settle_time: float = 0.2
-    close_speed: float = 2.0  # rad/s of the close-until-contact finger command
-    close_chunk_time: float = 0.02
-    close_max_time: float = 1.6
-    # added to a finger's target once it touches: the grip a position-controlled "close until
-    # contact" leaves (its command runs a little past the contact before the contact registers).
-    # 0.4 rad drives a stalled finger to its effort limit (finger_kp 10 x 0.4 > finger_effort 2
-    # N m); 0.2 dropped 3 % of cuboids at zero wrist error (docs/RESULTS.md, "Test protocol")
-    contact_squeeze: float = 0.4
-    settle_time: float = 0.5
+    # close until contact: "measured" (the public code's: each chunk commands measured angle +
+    # increment, 0 once touched; no squeeze) or "squeeze" (the project's variant: the command
+    # advances until touch, then contact_squeeze more); grasp_script.CLOSE_RULES
+    close_rule: str = "measured"
+    close_speed: float = 2.0  # rad/s: the public code's 0.1 rad per 20 Hz loop
+    close_chunk_time: float = 0.05  # s per close chunk (the public code's 20 Hz loop)
+    # the close's time-out (the public code's: 6 s); it never binds on training draws: on 300 of
+    # them (seed 1, studies/thesis-reset/close_time.py) the close stopped within 1.35 s
+    close_max_time: float = 2.0
+    # added to a touching finger's target once the close ends; 0 as the public code's final reset
+    # (tighten_incr = 0). configs/squeezed-reset.toml: 0.4 rad, which drives a stalled finger to
+    # its effort limit (finger_kp 10 x 0.4 > finger_effort 2 N m)
+    contact_squeeze: float = 0.0
+    settle_time: float = 0.5  # the public code's wait_until_grasp_stabilizes
     max_reset_tries: int = 3  # training resets: a retry draws a new wrist error
-    # test cases keep their wrist error: a retry varies only the approach (grasp_script's
-    # ApproachVariation: the path bows up to `retry_max_bow` m per axis at its midpoint and
-    # takes `retry_min_pace`..1 of the approach time), as the original's physics varied per try
-    case_reset_tries: int = 8
+    # a test case knocked over at reset: "redraw" (the public code's reset_world) draws a new
+    # wrist error of the same two L2 norms on the same object (cases.redraw_error), deterministic
+    # in the case and the try; "approach" (the project's variant) keeps the error and varies the
+    # approach (grasp_script.ApproachVariation: the path bows up to `retry_max_bow` m per axis
+    # at its midpoint and takes `retry_min_pace`..1 of the approach time). Tries in all, the
+    # first included (the public code redraws without a limit)
+    case_retry: str = "redraw"
+    case_reset_tries: int = 21
     retry_max_bow: float = 0.03
     retry_min_pace: float = 0.4
+    # knocked over: moved more than reset_max_shift (1.5 x the z error limit) or turned more
+    # than reset_max_turn; "euler-l1" (the public code's: the L1 norm of the sxyz Euler angles'
+    # change, every object) or "tilt" (the project's variant: the z axis's tilt, spheres exempt)
+    knock_test: str = "euler-l1"
     reset_max_shift: float = 0.075
     reset_max_turn: float = math.radians(80.0)
     error_candidates: int = 16  # wrist-error draws per reset for the ground-clearance rejection
@@ -85,6 +102,13 @@ class EnvConfig:
         check_backend(self.physics)  # resolved when the env is built, not here: no device yet
         if self.num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
+        for name, value, valid in (
+            ("close_rule", self.close_rule, CLOSE_RULES),
+            ("case_retry", self.case_retry, CASE_RETRIES),
+            ("knock_test", self.knock_test, KNOCK_TESTS),
+        ):
+            if value not in valid:
+                raise ValueError(f"unknown {name} {value!r}; valid: {', '.join(valid)}")
         if self.max_reset_tries < 1 or self.case_reset_tries < 1:
             raise ValueError(
                 "max_reset_tries and case_reset_tries must be >= 1, got "

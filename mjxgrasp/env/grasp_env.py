@@ -45,9 +45,19 @@ from mjxgrasp.scene.objects import ObjectParams, object_height
 from mjxgrasp.tree import select_leading
 
 REFINE, LIFT, HOLD, ENDED = 0, 1, 2, 3
-# the test protocol: how a test case's reset grips and retries (issue 19 changed all four);
+# the test protocol: how a test case's reset closes, grips, tests for a knock and retries;
 # eval.py --test-protocol current puts today's values on models trained under older ones
-TEST_PROTOCOL_FIELDS = ("contact_squeeze", "case_reset_tries", "retry_max_bow", "retry_min_pace")
+TEST_PROTOCOL_FIELDS = (
+    "close_rule",
+    "close_chunk_time",
+    "close_max_time",
+    "contact_squeeze",
+    "knock_test",
+    "case_retry",
+    "case_reset_tries",
+    "retry_max_bow",
+    "retry_min_pace",
+)
 # increments of the command: wrist translation (3), wrist rotation (3), proximal fingers (3)
 ACTION_SIZE = CTRL_DIM
 GRAVITY = 9.81
@@ -221,11 +231,14 @@ class GraspRefineEnv:
     ) -> State:
         """Start episodes on given cases (batch of num_envs; slot types must match `self.types`).
 
-        A reset that knocks the object over is redone along a varied approach (ApproachVariation):
-        with a new wrist error too when `resample_errors` (training, up to `max_reset_tries`
-        tries), else with the same case (test cases stay as written; up to `case_reset_tries`).
-        Each env's number of tries is logged in info['reset_tries'], a case still knocked over
-        after the last in info['reset_unstable'].
+        A reset that knocks the object over (`knock_test`) is redone: with a new wrist error from
+        the training ranges when `resample_errors` (training, up to `max_reset_tries` tries);
+        a test case (up to `case_reset_tries` tries) under case_retry "redraw" with a new error
+        of the same two norms on the same object (cases.redraw_error, keyed by the case's
+        values and the try), under "approach" with its own error along a varied approach
+        (ApproachVariation). Each env's number of tries is logged in info['reset_tries'], the
+        case used in info['case'], a case still knocked over after the last in
+        info['reset_unstable'].
         """
         cfg = self.config
         case = jax.tree_util.tree_map(jnp.asarray, case)
@@ -242,20 +255,32 @@ class GraspRefineEnv:
                 )
 
         max_tries = cfg.max_reset_tries if resample_errors else cfg.case_reset_tries
+        redraw = cfg.case_retry == "redraw" and not resample_errors
+        given = case
+        redraw_keys = case_lib.case_keys(case) if redraw else None
 
         def attempt(carry):
             tries, used, need, data, start, case_now, key_now = carry
             key_now, key_error, key_approach = jax.random.split(key_now, 3)
+            redo = need & (tries > 0)
             if resample_errors:
                 fresh = self._ground_safe_errors(key_error, case_now, keep_given=False)
-                redo = need & (tries > 0)
+            elif redraw:
+                keys = jax.vmap(lambda k: jax.random.fold_in(k, tries))(redraw_keys)
+                fresh = case_lib.redraw_error(keys, given, cfg.ranges)
+            if resample_errors:
                 case_now = case_now.replace_error(
                     jnp.where(redo[:, None], fresh, case_now.wrist_error)
                 )
-            # a first try runs the straight approach, a retry a drawn one
+            elif redraw:
+                # the nominal norms stay the case's (the redraw keeps them)
+                case_now = dataclasses.replace(
+                    case_now, wrist_error=jnp.where(redo[:, None], fresh, case_now.wrist_error)
+                )
+            # the "approach" retry runs a drawn approach after the first try, else straight
             variation = ApproachVariation.draw(
                 key_approach, self.num_envs, cfg.retry_max_bow, cfg.retry_min_pace
-            ).where(tries > 0)
+            ).where((tries > 0) & (cfg.case_retry == "approach"))
             new_data, new_start, ok = self._initialise(case_now, variation)
             data = select_leading(need, new_data, data)
             start = select_leading(need, new_start, start)
@@ -324,10 +349,14 @@ class GraspRefineEnv:
         data = close_until_contact(phys, obj, target, self.grasp_script, variation=variation)
         readout = phys.sense(data)
         shift = jnp.linalg.norm(readout.obj_pos - spawn_pos, axis=-1)
-        # a sphere may roll in its mount; only boxes and cylinders can be knocked over
-        tilt = jnp.where(jnp.asarray(self.types) == SPHERE, 0.0, _tilt_angle(readout.obj_quat))
+        if cfg.knock_test == "euler-l1":
+            # the public code's: the spawn orientation is the identity (Euler angles 0)
+            turn = jnp.sum(jnp.abs(euler_sxyz(readout.obj_quat)), -1)
+        else:
+            # a sphere may roll in its mount; only boxes and cylinders can be knocked over
+            turn = jnp.where(jnp.asarray(self.types) == SPHERE, 0.0, _tilt_angle(readout.obj_quat))
         ok = (
-            (shift <= cfg.reset_max_shift) & (tilt <= cfg.reset_max_turn) & _finite_readout(readout)
+            (shift <= cfg.reset_max_shift) & (turn <= cfg.reset_max_turn) & _finite_readout(readout)
         )
         start = {"pos": readout.obj_pos, "quat": readout.obj_quat}
         return data, start, ok
@@ -512,6 +541,17 @@ class GraspRefineEnv:
             clean(readout.force_contact),
         )
         return jnp.where(valid[:, None], obs, 0.0)
+
+
+def euler_sxyz(quat: jax.Array) -> jax.Array:
+    """Euler angles (..., 3: roll, pitch, yaw; static x, y, z axes, R = Rz Ry Rx) of unit
+    quaternions (w, x, y, z): tf.transformations.euler_from_quaternion's default, which the
+    public code's knock test compares."""
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    roll = jnp.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = jnp.arcsin(jnp.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return jnp.stack([roll, pitch, yaw], -1)
 
 
 def _tilt_angle(quat: jax.Array) -> jax.Array:

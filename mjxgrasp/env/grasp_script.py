@@ -1,8 +1,16 @@
 """The grasp script: the env's one "close until contact" routine, and its scripted lift and hold.
 
 `close_until_contact` is the env's initialisation (thesis 4.2.1): the open hand drives in from
-the retreat waypoint to the (erroneous) wrist pose, waits, closes each finger until it touches
-the object or reaches its limit, squeezes the touching fingers and settles. `scripted_grasp`
+the retreat waypoint to the (erroneous) wrist pose, waits, closes the fingers until each touches
+the object or reaches its limit, and settles. Two close rules (`CLOSE_RULES`):
+
+- "measured" (the default, the public code's `HandCommand::callbackCloseUntilContact`): every
+  close chunk commands each finger to its *measured* angle plus an increment, the increment 0
+  once the finger has touched or its command reached the limit; the close stops when every finger
+  has touched, or all touch at once, or every finger has touched or reached its limit. The
+  commands then stay where they were (no squeeze), so the grip is what the contact left.
+- "squeeze" (the project's variant): each finger's command advances by the increment until it
+  touches, then the touching fingers' commands get `contact_squeeze` more, a firm grip. `scripted_grasp`
 runs it and then what the env's zero action does: the scripted lift and the hold. The physics
 tests and benchmarks run the same routine with the env's settings (`EnvConfig`), so they test
 and time what the env runs. Pure JAX on the Physics interface: one jitted function runs it on
@@ -18,12 +26,19 @@ import jax
 import jax.numpy as jnp
 
 from mjxgrasp.constants import GT_OFFSET, GT_ORIENTATION
+from mjxgrasp.env.config import CLOSE_RULES
 from mjxgrasp.physics import Physics, PhysState
 from mjxgrasp.physics.types import ContactReadout
 from mjxgrasp.scene.objects import ObjectParams
 
 if TYPE_CHECKING:
     from mjxgrasp.env.config import EnvConfig
+
+
+def check_close_rule(rule: str) -> None:
+    """ValueError naming the valid close rules unless `rule` is one."""
+    if rule not in CLOSE_RULES:
+        raise ValueError(f"unknown close_rule {rule!r}; valid: {', '.join(CLOSE_RULES)}")
 
 
 def ground_truth_pose(obj_pos: jax.Array) -> jax.Array:
@@ -57,12 +72,13 @@ class GraspScript:
     approach: int  # chunks from the retreat to the target, linear in position
     hold: int  # at the target, fingers open
     close: int  # close until contact
-    settle: int  # after the squeeze
+    settle: int  # after the close
     substeps: int
     close_increment: float  # rad per chunk of a closing finger's target
     finger_limit: float
     squeeze: float  # added once to a touching finger's target when the close ends
     retreat_position: tuple[float, float, float]
+    rule: str = "measured"  # CLOSE_RULES
 
     @classmethod
     def from_env_config(cls, config: EnvConfig, dt: float) -> GraspScript:
@@ -88,6 +104,7 @@ class GraspScript:
             finger_limit=config.finger_limit,
             squeeze=config.contact_squeeze,
             retreat_position=tuple(config.retreat_position),
+            rule=config.close_rule,
         )
 
     @property
@@ -151,36 +168,73 @@ def close_until_contact(
     script: GraspScript,
     close: bool = True,
     variation: ApproachVariation | None = None,
-) -> PhysState:
+    with_info: bool = False,
+):
     """The env's initialisation from the retreat to the wrist pose `target` (B, 6); with
     `close=False` the fingers stay open; `variation` bends and speeds the approach (a retried
     reset's). One `lax.scan` over the chunks with a phase schedule, so the physics step appears
-    once in the program (MJX compiles each call site separately)."""
+    once in the program (MJX compiles each call site separately). Returns the physics state, and
+    with `with_info` also {"close_chunks": (B,) chunks the close ran before it stopped (the
+    schedule's `close` where it timed out), "touched": (B, 3) fingers that touched in it}."""
     retreat = retreat_pose(target, script.retreat_position)
     data = physics.init(obj, retreat)
     close_start = script.approach + script.hold
     settle_start = close_start + script.close
     b = physics.batch_size
+    check_close_rule(script.rule)
 
-    def chunk(carry, k):
-        data, fingers, closing = carry
-        pose = approach_pose(retreat, target, (k + 1.0) / script.approach, variation)
-        touching = finger_touching(physics.sense(data))
-        in_close = close & (k >= close_start) & (k < settle_start)
+    def squeezed(readout, fingers, closing, in_close):
+        """The squeeze rule's chunk: advance the command until touch or limit."""
+        touching = finger_touching(readout)
         closing = closing & ~(in_close & (touching | (fingers >= script.finger_limit)))
         advance = in_close & closing
         fingers = jnp.where(
             advance, jnp.minimum(fingers + script.close_increment, script.finger_limit), fingers
         )
+        return fingers, closing, jnp.any(advance, -1)
+
+    def measured(readout, fingers, memory, in_close):
+        """The measured rule's chunk (hand_command.cpp callbackCloseUntilContact): the stop test
+        on the memory of earlier chunks, then measured angle + increment for every finger."""
+        touched, touched_or_limit, stopped = memory
+        touching = finger_touching(readout)
+        stop = jnp.all(touched, -1) | jnp.all(touching, -1) | jnp.all(touched_or_limit, -1)
+        stopped = stopped | (in_close & stop)
+        active = (in_close & ~stopped)[:, None]
+        fresh = ~touching & ~touched
+        at_limit = fresh & (fingers >= script.finger_limit)
+        increment = jnp.where(fresh & ~at_limit, script.close_increment, 0.0)
+        target = jnp.clip(readout.joint_pos[:, :3] + increment, 0.0, script.finger_limit)
+        fingers = jnp.where(active, target, fingers)
+        touched = touched | (active & touching)
+        touched_or_limit = touched_or_limit | (active & (touching | at_limit))
+        return fingers, (touched, touched_or_limit, stopped), active[:, 0]
+
+    def chunk(carry, k):
+        data, fingers, memory, chunks, touched = carry
+        pose = approach_pose(retreat, target, (k + 1.0) / script.approach, variation)
+        readout = physics.sense(data)
+        touching = finger_touching(readout)
+        in_close = close & (k >= close_start) & (k < settle_start)
+        rule = measured if script.rule == "measured" else squeezed
+        fingers, memory, running = rule(readout, fingers, memory, in_close)
+        chunks = chunks + running
+        touched = touched | (in_close & touching)
         squeeze = close & (k == settle_start) & touching
         fingers = jnp.where(
             squeeze, jnp.minimum(fingers + script.squeeze, script.finger_limit), fingers
         )
         data = physics.step(data, jnp.concatenate([pose, fingers], -1), script.substeps)
-        return (data, fingers, closing), None
+        return (data, fingers, memory, chunks, touched), None
 
-    carry = (data, jnp.zeros((b, 3)), jnp.ones((b, 3), bool))
-    (data, _, _), _ = jax.lax.scan(chunk, carry, jnp.arange(script.total, dtype=jnp.float32))
+    no = jnp.zeros((b, 3), bool)
+    memory = (no, no, jnp.zeros((b,), bool)) if script.rule == "measured" else ~no
+    carry = (data, jnp.zeros((b, 3)), memory, jnp.zeros((b,), jnp.int32), no)
+    (data, _, _, chunks, touched), _ = jax.lax.scan(
+        chunk, carry, jnp.arange(script.total, dtype=jnp.float32)
+    )
+    if with_info:
+        return data, {"close_chunks": chunks, "touched": touched}
     return data
 
 

@@ -22,7 +22,7 @@ import numpy as np
 from mjxgrasp.constants import OBJECT_TYPES
 from mjxgrasp.env.cases import CASE_LETTERS
 from mjxgrasp.evaluate import thesis
-from mjxgrasp.evaluate.runner import CASE_COLUMNS, TABLE_COLUMNS, eval_key
+from mjxgrasp.evaluate.runner import CASE_COLUMNS, TABLE_COLUMNS, USED_WRIST_COLUMNS, eval_key
 from mjxgrasp.evaluate.stats import (
     frameworks_in,
     mass_bins,
@@ -37,7 +37,7 @@ GROUPS = (*OBJECT_TYPES, "all")
 STRING_COLUMNS = ("framework", "object_type", "case_letter")
 INT_COLUMNS = ("seed", "case_index")
 # outcome columns added after cases.csv files were first committed: an older file reads NaN there
-LATER_COLUMNS = ("reset_tries",)
+LATER_COLUMNS = ("reset_tries", "reset_redraws", *USED_WRIST_COLUMNS)
 
 
 def write_cases_csv(table: dict[str, np.ndarray], path: str) -> None:
@@ -176,6 +176,10 @@ def summarise(
             },
             "failed_episodes": int(np.sum(table["failed"][mine] > 0)),
             "unstable_resets": int(np.sum(table["reset_unstable"][mine] > 0)),
+            # cases whose error was redrawn at reset (a knock); an older cases.csv counts none
+            "redrawn_cases": int(
+                np.unique(table["case_index"][mine & (table["reset_redraws"] > 0)]).size
+            ),
         }
     result["t_tests"] = t_tests(table)
     return result
@@ -366,6 +370,16 @@ def summary_markdown(summary: dict[str, Any]) -> str:
                 f"{trials.get('n', '-')} | {_p(seeds.get('p'))} | {seeds.get('n', '-')} | "
                 f"{_p(t['thesis_p'])} |"
             )
+    redrawn = [f"{name}: {f['redrawn_cases']}" for name, f in fws.items() if f.get("redrawn_cases")]
+    lines += [
+        "",
+        "## Redrawn cases",
+        "",
+        "Cases whose reset knocked the object over and that ran with a redrawn wrist error of "
+        "the same norms (cases.csv: reset_redraws, used_wrist_*): "
+        + ("; ".join(redrawn) if redrawn else "none")
+        + ".",
+    ]
     issues = [
         f"{name}: {f['failed_episodes']} blown-up episodes, {f['unstable_resets']} unstable resets"
         for name, f in fws.items()

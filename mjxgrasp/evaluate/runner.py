@@ -50,6 +50,8 @@ EVAL_SEED = 0
 # episodes side by side in one vmapped chunk: the metrics need ~52 KB of XLA temp memory per
 # episode (compiled memory_analysis of eps_f + eps_tau + delta at batch 8192: 422 MB)
 MAX_ENVS_PER_PASS = 8192
+# the wrist error a case's episodes ran with (its own, or the last redraw's)
+USED_WRIST_COLUMNS = tuple(f"used_{c}" for c in case_lib.WRIST_COLUMNS)
 # outcome columns of the cases table, after the case's own columns
 OUTCOME_COLUMNS = (
     "sustained_lifting",
@@ -57,6 +59,8 @@ OUTCOME_COLUMNS = (
     "failed",
     "reset_unstable",
     "reset_tries",
+    "reset_redraws",
+    *USED_WRIST_COLUMNS,
     "eps_force",
     "eps_torque",
     "delta_cur",
@@ -305,6 +309,16 @@ def _rollout(env: GraspRefineEnv, policy: Policy, columns: tuple[str, ...]):
             "failed": info["failed"].astype(jnp.float32),
             "reset_unstable": start.info["reset_unstable"].astype(jnp.float32),
             "reset_tries": start.info["reset_tries"].astype(jnp.float32),
+            # a redraw per retry under case_retry "redraw"; "approach" retries keep the error
+            "reset_redraws": (
+                jnp.maximum(start.info["reset_tries"] - 1, 0).astype(jnp.float32)
+                if env.config.case_retry == "redraw"
+                else jnp.zeros(env.num_envs)
+            ),
+            **{
+                c: start.info["case"].wrist_error[:, i].astype(jnp.float32)
+                for i, c in enumerate(USED_WRIST_COLUMNS)
+            },
             "eps_force": m["eps_force"],
             "eps_torque": m["eps_torque"],
             "delta_cur": m["delta_cur"],

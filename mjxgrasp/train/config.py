@@ -176,6 +176,22 @@ _ADDED_IN: dict[int, _Added] = {
         },
         defaults_before={("env", "contact_squeeze"): 0.2},
     ),
+    # the public code's reset became the default (docs/env.md, "The reset"): runs before it
+    # closed by the squeeze rule at 20 ms chunks with a 1.6 s time-out, squeezed 0.4 rad, tested
+    # knocks by the tilt (spheres exempt) and retried a test case along varied approaches
+    3: _Added(
+        settings={
+            ("env", "close_rule"): "squeeze",
+            ("env", "case_retry"): "approach",
+            ("env", "knock_test"): "tilt",
+        },
+        defaults_before={
+            ("env", "close_chunk_time"): 0.02,
+            ("env", "close_max_time"): 1.6,
+            ("env", "contact_squeeze"): 0.4,
+            ("env", "case_reset_tries"): 8,
+        },
+    ),
 }
 CONFIG_VERSION = max(_ADDED_IN)
 
