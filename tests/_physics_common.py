@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -10,8 +12,15 @@ from mjxgrasp.env.cases import sample_objects
 from mjxgrasp.env.grasp_script import object_ground_truth, scripted_grasp
 from mjxgrasp.physics import make_physics, pose_compose
 from mjxgrasp.physics.types import full_ctrl
+from mjxgrasp.train.config import load_config_file
 
 B = 30  # 10 per type
+# the physics tests grip as the project's squeezed reset does (configs/squeezed-reset.toml): a
+# firm grip that tests what the contacts can hold; the default reset leaves the grip the contact
+# made (tests/test_reset.py compares the two)
+SQUEEZED = load_config_file(
+    os.path.join(os.path.dirname(__file__), "..", "configs", "squeezed-reset.toml")
+).env
 
 
 def backed_off(goal: jax.Array, distance: float) -> jax.Array:
@@ -20,13 +29,15 @@ def backed_off(goal: jax.Array, distance: float) -> jax.Array:
     return pose_compose(goal, jnp.broadcast_to(jnp.array([0, 0, -distance, 0, 0, 0.0]), goal.shape))
 
 
-def grasp_outcomes(backend: str, seed: int = 1, opened: bool = True, config=None) -> dict:
-    """Closed (and, if `opened`, open-finger) scripted grasps of 30 random objects: the env's
-    grasp script (close until contact, then the zero action's lift and hold)."""
+def grasp_outcomes(
+    backend: str, seed: int = 1, opened: bool = True, config=None, env_config=SQUEEZED
+) -> dict:
+    """Closed (and, if `opened`, open-finger) scripted grasps of 30 random objects: the grasp
+    script of `env_config` (close until contact, then the zero action's lift and hold)."""
     ph = make_physics(config, B, backend)
     obj = sample_objects(jax.random.PRNGKey(seed), ph.types)
     goal = object_ground_truth(ph, obj)
-    run = jax.jit(lambda o, g, c: scripted_grasp(ph, o, g, close=c))
+    run = jax.jit(lambda o, g, c: scripted_grasp(ph, o, g, env_config, close=c))
     _, closed = run(obj, goal, True)
     opened = run(obj, goal, False)[1] if opened else None
     return {

@@ -19,6 +19,7 @@ from mjxgrasp.env import frameworks as fw
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.grasp_env import GraspRefineEnv
 from mjxgrasp.env.grasp_script import ApproachVariation, approach_pose
+from tests._physics_common import SQUEEZED
 
 PAPER = (
     pathlib.Path(__file__).resolve().parents[2] / "shared" / "reference" / "paper_test_cases.csv"
@@ -48,14 +49,23 @@ def mixed_env():
     return Jitted(GraspRefineEnv(EnvConfig(num_envs=3, physics="c")))
 
 
+def tighten_vs_open(step: int) -> jax.Array:
+    """Actions of 2 envs at `step`: env 0 tightens its fingers in the first two steps (the
+    default reset leaves the grip the contact made: the policy must apply the force, 16 deg of
+    command past the contact saturates the finger servos) and then acts 0; env 1 opens its
+    fingers every step."""
+    actions = jnp.zeros((2, 9)).at[1, 6:].set(-1.0)
+    return actions.at[0, 6:].set(1.0) if step < 2 else actions
+
+
 @pytest.fixture(scope="module")
 def zero_vs_open(cuboid_env):
-    """Episode on 2 ground-truth cuboids: env 0 acts 0, env 1 opens its fingers every step."""
-    opening = jnp.zeros((2, 9)).at[1, 6:].set(-1.0)
+    """Episode on 2 ground-truth cuboids: env 0 tightens, then acts 0; env 1 opens its
+    fingers every step (`tighten_vs_open`)."""
     state = cuboid_env.reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
     rewards, done, obs, framework_rewards = [], [], [], []
-    for _ in range(cuboid_env.env.config.episode_length):
-        state = cuboid_env.step(state, opening)
+    for step in range(cuboid_env.env.config.episode_length):
+        state = cuboid_env.step(state, tighten_vs_open(step))
         rewards.append(np.asarray(state.reward))
         done.append(np.asarray(state.done))
         obs.append(np.asarray(state.obs))
@@ -65,7 +75,7 @@ def zero_vs_open(cuboid_env):
     return state, (np.array(rewards), np.array(done), np.array(obs)), framework_rewards
 
 
-def test_zero_action_lifts_a_cuboid_and_opening_the_fingers_drops_it(zero_vs_open):
+def test_a_tightened_grip_lifts_a_cuboid_and_opening_the_fingers_drops_it(zero_vs_open):
     state, (rewards, done, obs), _ = zero_vs_open
     holding = np.asarray(state.info["sustained_holding"])
     lifting = np.asarray(state.info["sustained_lifting"])
@@ -138,7 +148,8 @@ def test_each_reward_framework_equals_its_formula_on_a_recorded_state(cuboid_env
     """The reward of the last metric sample is the formula applied to the final readout."""
     env = cuboid_env
     state = env.reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
-    state = env.step(state, jnp.zeros((2, 9)))
+    # both tighten: the default reset leaves the grip the contact made, no force closure yet
+    state = env.step(state, jnp.zeros((2, 9)).at[:, 6:].set(1.0))
     ro = jax.tree_util.tree_map(np.asarray, state.data.readout)
     for i in range(2):
         mask = ro.in_contact[i]
@@ -184,11 +195,10 @@ def test_holding_weight_pays_each_lift_and_hold_step_the_object_is_up():
     rewards = fw.RewardConfig(holding_weight=0.5)
     config = EnvConfig(num_envs=2, physics="c", rewards=rewards)
     env = Jitted(GraspRefineEnv(config, types=np.array([0, 0])))
-    opening = jnp.zeros((2, 9)).at[1, 6:].set(-1.0)
     state = env.reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
     holding, total, epsdelta = [], [], []
-    for _ in range(config.episode_length):
-        state = env.step(state, opening)
+    for step in range(config.episode_length):
+        state = env.step(state, tighten_vs_open(step))
         holding.append(np.asarray(state.metrics["reward_holding"]))
         total.append(np.asarray(state.reward))
         epsdelta.append(np.asarray(state.metrics["reward_framework_epsdelta"]))
@@ -231,9 +241,12 @@ def test_paper_cases_load_and_run(mixed_env):
     chosen = case_lib.to_jax(cases.take(np.array(pick)))
     env = GraspRefineEnv(EnvConfig(num_envs=3, physics="c"), types=np.asarray(chosen.object_type))
     state = jax.jit(env.reset_to_case)(jax.random.key(0), chosen)
-    np.testing.assert_allclose(
-        np.asarray(state.info["case"].wrist_error), np.asarray(chosen.wrist_error)
-    )
+    used = np.asarray(state.info["case"].wrist_error)
+    # a case the reset left standing keeps its error; a knocked one ran a redraw of its norms
+    kept = np.asarray(state.info["reset_tries"]) == 1
+    np.testing.assert_allclose(used[kept], np.asarray(chosen.wrist_error)[kept])
+    for part, norm in ((slice(0, 3), chosen.trans_l2_error), (slice(3, 6), chosen.rot_l2_error)):
+        np.testing.assert_allclose(np.linalg.norm(used[:, part], axis=1), norm, atol=1e-6)
     state = jax.jit(env.step)(state, jnp.zeros((3, 9)))
     assert np.all(np.isfinite(np.asarray(state.obs)))
 
@@ -283,6 +296,7 @@ def test_approach_pose_bows_and_paces_between_the_same_ends():
 
 
 def test_a_knocked_over_test_case_is_retried_along_varied_approaches_keeping_its_error():
+    # the squeezed reset's retry (case_retry "approach", configs/squeezed-reset.toml)
     # the thesis's case 164: a cuboid the straight approach knocks over (its error drives the
     # hand 2.6 cm towards the box); 44 % of varied approaches leave it standing (measured over
     # 48 draws). Case 160, the same box at a smaller error, stands on the first try.
@@ -292,7 +306,8 @@ def test_a_knocked_over_test_case_is_retried_along_varied_approaches_keeping_its
     outcome = {}
     straight = {"retry_max_bow": 0.0, "retry_min_pace": 1.0}
     for name, changes in (("varied", {}), ("straight", straight)):
-        env = GraspRefineEnv(EnvConfig(num_envs=2, physics="c", **changes), types=types)
+        config = dataclasses.replace(SQUEEZED, num_envs=2, physics="c", **changes)
+        env = GraspRefineEnv(config, types=types)
         state = jax.jit(env.reset_to_case)(jax.random.key(0), case_lib.to_jax(cases))
         outcome[name] = (
             np.asarray(state.info["reset_tries"]).tolist(),

@@ -12,7 +12,13 @@ from mjxgrasp.env.cases import sample_objects
 from mjxgrasp.env.grasp_script import object_ground_truth, scripted_grasp
 from mjxgrasp.physics import make_physics, resolve_backend
 from mjxgrasp.scene import make_object_params
-from tests._physics_common import backed_off, grasp_outcomes, vmap_matches_separate, wrist_motion
+from tests._physics_common import (
+    SQUEEZED,
+    backed_off,
+    grasp_outcomes,
+    vmap_matches_separate,
+    wrist_motion,
+)
 
 BACKEND = "c"
 
@@ -23,7 +29,8 @@ def grasps():
 
 
 def test_scripted_grasp_holds(grasps):
-    """The env's grasp script at zero wrist error, then the zero action's lift and hold."""
+    """The squeezed reset's grasp script at zero wrist error, then the zero action's lift and
+    hold."""
     held = grasps["closed"]["held"]
     types = grasps["physics"].types
     # the 9.8 x 9.9 x 16.5 cm, 0.21 kg cuboid drops: the largest boxes of the training ranges
@@ -45,7 +52,8 @@ def test_held_force_balances_weight():
     physics step, and in the hold it carries the weight (vertical = m g within 5 %)."""
     ph = make_physics(None, 6, BACKEND, types=np.zeros(6, np.int32))
     obj = sample_objects(jax.random.PRNGKey(5), ph.types)
-    held, tr = jax.jit(lambda o, g: scripted_grasp(ph, o, g))(obj, object_ground_truth(ph, obj))
+    grasp = jax.jit(lambda o, g: scripted_grasp(ph, o, g, SQUEEZED))
+    held, tr = grasp(obj, object_ground_truth(ph, obj))
     assert np.asarray(tr["held"]).all()
     # the readout's contact data are those of the step's start, so they make that step's
     # change of the object's velocity

@@ -35,7 +35,7 @@ def test_mjx_batched_steps_do_not_hang_and_hold(mjx_grasps):
     batched-Cholesky hang) and the env's grasp script holds."""
     held = mjx_grasps["closed"]["held"]
     types = mjx_grasps["physics"].types
-    # the env's grasp script (its 0.4 rad squeeze since issue 19) drops the largest of these
+    # the squeezed reset's grasp script (0.4 rad squeeze; tests/_physics_common.SQUEEZED) drops the largest of these
     # cuboids at zero error, with the no-slip solver or without (tests/test_physics_c.py);
     # without it the spheres creep out of its grip (docs/RESULTS.md, "Spheres"): 5 of 10 held
     # here, the same objects as the C back-end under the same physics (measured: 9 / 10 / 5 on

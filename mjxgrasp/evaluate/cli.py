@@ -24,7 +24,7 @@ from mjxgrasp.physics import BACKEND_HELP, BACKENDS  # noqa: E402
 from mjxgrasp.physics.mujoco_log import mujoco_log_to  # noqa: E402
 from mjxgrasp.text import counted  # noqa: E402
 from mjxgrasp.train.checkpoint import CheckpointError  # noqa: E402
-from mjxgrasp.train.config import StudyConfig  # noqa: E402
+from mjxgrasp.train.config import StudyConfig, load_config_file  # noqa: E402
 from mjxgrasp.train.frameworks import parse_frameworks  # noqa: E402
 
 # the project's seeded 240-case suite (mjxgrasp.env.cases.generate_test_suite, seed 0)
@@ -80,6 +80,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--physics", default="auto", choices=BACKENDS, help=BACKEND_HELP)
     parser.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="a baseline's settings from a TOML config (e.g. configs/squeezed-reset.toml); "
+        "trained models keep their own",
+    )
+    parser.add_argument(
         "--test-protocol",
         default="trained",
         choices=runner.TEST_PROTOCOLS,
@@ -118,6 +125,11 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         )
     if args.suite_seed is not None and args.cases != DEFAULT_CASES:
         parser.error("give --cases FILE or --suite-seed SEED, not both")
+    if args.config and (trained or args.run):
+        parser.error(
+            "--config sets a baseline's settings: use it with --policy scripted or "
+            "random and without --run (a run's models keep the settings they trained with)"
+        )
     if args.suite_objects < 1:
         parser.error(f"--suite-objects must be >= 1, got {args.suite_objects}")
     if args.seeds < 1:
@@ -135,7 +147,9 @@ def _groups(args: argparse.Namespace) -> tuple[list[runner.ModelGroup], dict, St
     study config their env is built from."""
     info: dict = {"policy": args.policy, "test_protocol": args.test_protocol}
     if args.policy != "trained":
-        config = StudyConfig()
+        config = load_config_file(args.config) if args.config else StudyConfig()
+        if args.config:
+            info["config"] = args.config
         if args.run:
             config, _ = runner.load_run(args.run)
         config = runner.with_test_protocol(config, args.test_protocol)
