@@ -175,7 +175,9 @@ def close_until_contact(
     reset's). One `lax.scan` over the chunks with a phase schedule, so the physics step appears
     once in the program (MJX compiles each call site separately). Returns the physics state, and
     with `with_info` also {"close_chunks": (B,) chunks the close ran before it stopped (the
-    schedule's `close` where it timed out), "touched": (B, 3) fingers that touched in it}."""
+    schedule's `close` where it timed out), "touched": (B, 3) fingers that touched in it,
+    "angles" and "commands": (chunks, B, 3) each chunk's measured proximal angles at its start
+    and the finger command it ran}."""
     retreat = retreat_pose(target, script.retreat_position)
     data = physics.init(obj, retreat)
     close_start = script.approach + script.hold
@@ -225,16 +227,19 @@ def close_until_contact(
             squeeze, jnp.minimum(fingers + script.squeeze, script.finger_limit), fingers
         )
         data = physics.step(data, jnp.concatenate([pose, fingers], -1), script.substeps)
-        return (data, fingers, memory, chunks, touched), None
+        trace = (readout.joint_pos[:, :3], fingers) if with_info else None
+        return (data, fingers, memory, chunks, touched), trace
 
     no = jnp.zeros((b, 3), bool)
     memory = (no, no, jnp.zeros((b,), bool)) if script.rule == "measured" else ~no
     carry = (data, jnp.zeros((b, 3)), memory, jnp.zeros((b,), jnp.int32), no)
-    (data, _, _, chunks, touched), _ = jax.lax.scan(
+    (data, _, _, chunks, touched), trace = jax.lax.scan(
         chunk, carry, jnp.arange(script.total, dtype=jnp.float32)
     )
     if with_info:
-        return data, {"close_chunks": chunks, "touched": touched}
+        angles, commands = trace
+        info = {"close_chunks": chunks, "touched": touched, "angles": angles}
+        return data, {**info, "commands": commands}
     return data
 
 
