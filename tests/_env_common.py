@@ -18,6 +18,15 @@ def ground_truth_cuboids(n: int) -> case_lib.GraspCase:
     )
 
 
+def tighten_vs_open(step: int) -> jnp.ndarray:
+    """Actions of 2 envs at `step`: env 0 tightens its fingers in the first two steps (the
+    default reset leaves the grip the contact made: the policy must apply the force, 16 deg of
+    command past the contact saturates the finger servos) and then acts 0; env 1 opens its
+    fingers every step."""
+    actions = jnp.zeros((2, 9)).at[1, 6:].set(-1.0)
+    return actions.at[0, 6:].set(1.0) if step < 2 else actions
+
+
 def read_tensorboard_scalars(folder) -> dict[str, list[tuple[int, float]]]:
     """Every scalar in the TensorBoard event files of `folder`, read back with tensorboardX's
     Event protocol buffer from the TFRecord framing (8-byte length, 4-byte CRC, the record,

@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from _env_common import ground_truth_cuboids
+from _env_common import ground_truth_cuboids, tighten_vs_open
 
 from mjxgrasp import metrics
 from mjxgrasp.env import cases as case_lib
@@ -47,15 +47,6 @@ def cuboid_env():
 @pytest.fixture(scope="module")
 def mixed_env():
     return Jitted(GraspRefineEnv(EnvConfig(num_envs=3, physics="c")))
-
-
-def tighten_vs_open(step: int) -> jax.Array:
-    """Actions of 2 envs at `step`: env 0 tightens its fingers in the first two steps (the
-    default reset leaves the grip the contact made: the policy must apply the force, 16 deg of
-    command past the contact saturates the finger servos) and then acts 0; env 1 opens its
-    fingers every step."""
-    actions = jnp.zeros((2, 9)).at[1, 6:].set(-1.0)
-    return actions.at[0, 6:].set(1.0) if step < 2 else actions
 
 
 @pytest.fixture(scope="module")

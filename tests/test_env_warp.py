@@ -5,10 +5,9 @@ on a CPU, so one env of 2 cuboids is compiled once (reset and step) and shared b
 """
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
-from _env_common import check_blown_up_env_is_contained, ground_truth_cuboids
+from _env_common import check_blown_up_env_is_contained, ground_truth_cuboids, tighten_vs_open
 
 from mjxgrasp.env.cases import sample_objects
 from mjxgrasp.env.config import EnvConfig
@@ -27,20 +26,19 @@ def env():
     return warp_env, jax.jit(warp_env.reset_to_case), jax.jit(warp_env.step)
 
 
-def test_warp_ground_truth_cuboid_is_held_and_opening_drops(env):
+def test_warp_ground_truth_cuboid_tightened_is_held_and_opening_drops(env):
     warp_env, reset_to_case, step = env
     assert warp_env.physics.config.noslip_iterations == 3
     assert (
         warp_env.physics.mx[0].opt._impl.noslip_iterations == 3
     )  # the scene's setting reaches Warp
-    opening = jnp.zeros((2, 9)).at[1, 6:].set(-1.0)
     state = reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
     again = reset_to_case(jax.random.key(0), ground_truth_cuboids(2))
     np.testing.assert_array_equal(np.asarray(state.obs), np.asarray(again.obs))
     assert np.asarray(state.info["reset_unstable"]).tolist() == [False, False]
     z0 = np.asarray(state.data.readout.obj_pos[:, 2])
-    for _ in range(warp_env.config.episode_length):
-        state = step(state, opening)
+    for i in range(warp_env.config.episode_length):
+        state = step(state, tighten_vs_open(i))
         assert np.all(np.isfinite(np.asarray(state.obs)))
     assert np.asarray(state.info["sustained_holding"]).tolist() == [True, False]
     assert np.asarray(state.info["step"]).tolist() == [27, 21]

@@ -374,7 +374,7 @@ def test_settings_added_later_keep_old_runs_fingerprints():
     assert config_from_saved(lacking).env.contact_squeeze == 0.2
     current = default.to_dict()
     del current["env"]["contact_squeeze"]
-    assert config_from_saved(current).env.contact_squeeze == default.env.contact_squeeze == 0.4
+    assert config_from_saved(current).env.contact_squeeze == default.env.contact_squeeze == 0.0
     # its fingerprint is the one the code of the time computed: the hash without those keys
     for name in ("chunk_iters", "checkpoint_every"):
         plain.pop(name)
