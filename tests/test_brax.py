@@ -86,7 +86,10 @@ def test_episode_boundaries_under_auto_reset(grasp_env):
     @jax.jit
     def rollout(state):
         def one(state, _):
-            nxt = env.step(state, jnp.zeros((3, 9)))
+            # each episode tightens its fingers in its first two steps, then acts 0 (the default
+            # reset leaves the grip the contact made; tests/_env_common.tighten_vs_open)
+            first = state.pipeline_state.info["step"][:, None] < 2
+            nxt = env.step(state, jnp.zeros((3, 9)).at[:, 6:].set(jnp.where(first, 1.0, 0.0)))
             inner = nxt.pipeline_state
             z = inner.data.readout.obj_pos[:, 2] - inner.info["object_start_pos"][:, 2]
             out = {

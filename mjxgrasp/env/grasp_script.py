@@ -10,10 +10,11 @@ the object or reaches its limit, and settles. Two close rules (`CLOSE_RULES`):
   has touched, or all touch at once, or every finger has touched or reached its limit. The
   commands then stay where they were (no squeeze), so the grip is what the contact left.
 - "squeeze" (the project's variant): each finger's command advances by the increment until it
-  touches, then the touching fingers' commands get `contact_squeeze` more, a firm grip. `scripted_grasp`
-runs it and then what the env's zero action does: the scripted lift and the hold. The physics
-tests and benchmarks run the same routine with the env's settings (`EnvConfig`), so they test
-and time what the env runs. Pure JAX on the Physics interface: one jitted function runs it on
+  touches, then the touching fingers' commands get `contact_squeeze` more, a firm grip.
+
+`scripted_grasp` runs it and then what the env's zero action does: the scripted lift and the
+hold. The physics tests and benchmarks run the same routine with an `EnvConfig`'s settings, so
+they test and time what the env runs. Pure JAX on the Physics interface: one jitted function runs it on
 every back-end.
 """
 
