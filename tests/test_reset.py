@@ -16,6 +16,7 @@ from _env_common import ground_truth_cuboids
 from scipy.spatial.transform import Rotation
 
 from mjxgrasp.constants import MIN_GROUND_CLEARANCE
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.grasp_env import GraspRefineEnv, euler_sxyz
@@ -28,7 +29,7 @@ from mjxgrasp.train.config import CONFIG_VERSION, StudyConfig, config_from_saved
 from tests._physics_common import SQUEEZED
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
-SUITE = os.path.join(ROOT, "configs", "test_suite.csv")
+SUITE = str(default_suite_path())
 # rows of the project's suite: a cylinder the first reset knocks over (the default reset's
 # Euler test), and one that stands
 KNOCKED, STANDING = 93, 90

@@ -5,7 +5,7 @@ above the public code's joint_lim (3 rad, EnvConfig.max_proximal_angle), so the 
 after the first step unless that step opens the finger below 3 rad. The script runs eval.py's
 reset (runner.start_states, the same key) on the suite and writes the counts as JSON.
 
-    python studies/thesis-reset/limits.py --cases configs/test_suite.csv --out runs/x/limits.json
+    python studies/thesis-reset/limits.py --cases mjxgrasp/data/test_suite.csv --out runs/x/limits.json
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ HERE=studies/thesis-reset
 # suite name -> eval.py arguments
 suite_args() {
   case "$1" in
-    suite) echo "--cases configs/test_suite.csv" ;;
+    suite) echo "--cases mjxgrasp/data/test_suite.csv" ;;
     paper) echo "--cases $PAPER" ;;
     fresh) echo "--suite-seed $FRESH_SEED" ;;
   esac

@@ -23,7 +23,7 @@ from mjxgrasp.constants import OBJECT_TYPES
 from mjxgrasp.evaluate.report import cases_file, read_cases_csv
 
 SUITES = {
-    "suite": "project's suite (configs/test_suite.csv)",
+    "suite": "project's suite (mjxgrasp/data/test_suite.csv)",
     "paper": "thesis's cases (paper_test_cases.csv)",
     "fresh": "fresh suite (seed 1985471)",
 }
