@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mjxgrasp.data import default_suite_path
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.evaluate import cli as eval_cli
 from mjxgrasp.evaluate import runner
@@ -20,7 +21,7 @@ from mjxgrasp.train import cli as train_cli
 from mjxgrasp.train.study import StopRequested
 
 ROOT = Path(__file__).resolve().parents[1]
-SUITE = ROOT / "configs" / "test_suite.csv"
+SUITE = default_suite_path()
 
 
 def _refused(main, argv, capsys, needle: str) -> None:
