@@ -1,6 +1,7 @@
 """The analysis scripts (analysis/, and the squeezed study's in studies/squeezed-40/) on
 evaluations and models the tests make themselves."""
 
+import dataclasses
 import gzip
 import importlib.util
 import json
@@ -15,9 +16,10 @@ from scipy import stats
 from mjxgrasp.data import default_suite_path
 from mjxgrasp.evaluate import export, report
 from mjxgrasp.evaluate.runner import TABLE_COLUMNS
-from mjxgrasp.train.config import StudyConfig
+from mjxgrasp.train.config import load_config_file
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SQUEEZED_FILE = os.path.join(ROOT, "configs", "squeezed-reset.toml")
 
 
 def _script(name: str, folder: str = "analysis"):
@@ -175,8 +177,9 @@ def test_suites_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
 
 
 def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
-    """The zero action on three of the project's cases: one the reset knocks over on every try,
-    one where a finger closes to its limit in the reset, one it holds (docs/RESULTS.md)."""
+    """The zero action on three of the project's cases under the squeezed reset (the cases were
+    found under it): one the reset knocks over on every try, one where a finger closes to its
+    limit in the reset, one it holds."""
     from mjxgrasp.env import cases as case_lib
     from mjxgrasp.evaluate import cli
 
@@ -188,18 +191,19 @@ def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
     case_lib.save_cases(tmp_path / "cases.csv", picked)
     out = tmp_path / "eval"
     argv = ["--policy", "scripted", "--cases", str(tmp_path / "cases.csv"), "--out", str(out)]
-    assert cli.main([*argv, "--no-plots", "--no-progress"]) == 0
+    assert cli.main([*argv, "--config", SQUEEZED_FILE, "--no-plots", "--no-progress"]) == 0
+    squeezed = load_config_file(SQUEEZED_FILE).env
     ends = _script("episode_ends")
     table = report.read_cases_csv(str(out / "cases.csv"))
     index, cases = ends.suite_cases(table)
     np.testing.assert_allclose(cases.mass, picked.mass, rtol=1e-8)
-    classes = ends.reset_classes(ends.EnvConfig(), cases)
+    classes = ends.reset_classes(squeezed, cases)
     np.testing.assert_array_equal(classes["knocked over"], [True, False, False])
     np.testing.assert_array_equal(classes["finger at its limit"], [True, True, False])
     row = np.searchsorted(index, table["case_index"])
-    stage = ends.trial_stages(table, classes, row, ends.EnvConfig())
+    stage = ends.trial_stages(table, classes, row, squeezed)
     np.testing.assert_array_equal(stage, [0, 1, -1])
-    lines = ends.stage_report(str(out))
+    lines = ends.stage_report(str(out), squeezed)
     assert "cylinder: 1 cases, knocked over 1, a finger at its limit 0" in lines
     assert "sphere: 2 cases, knocked over 0, a finger at its limit 1" in lines
     assert any(
@@ -218,19 +222,22 @@ def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
 
 def _closing_export(out) -> str:
     """One epsdelta-full model that closes every finger at full speed and keeps the wrist still
-    (zero weights, the head's bias only), saved under the default config."""
+    (zero weights, the head's bias only), saved under the squeezed reset's config."""
     template = export._actor_template("epsdelta-full", (256, 256))
     params = jax.tree_util.tree_map(lambda x: np.zeros((1, *x.shape), np.float32), template)
     params["head"]["b"][0, 6:9] = 10.0  # tanh(10) = 1: the proximal commands' largest step
     params["head"]["b"][0, 9:] = -5.0
-    config = StudyConfig(frameworks=("epsdelta-full",), seeds=1)
+    config = dataclasses.replace(
+        load_config_file(SQUEEZED_FILE), frameworks=("epsdelta-full",), seeds=1
+    )
     meta = {"study_config": config.to_dict(), "fingerprint": config.fingerprint()}
     export.export_actors({"epsdelta-full": (np.array([0]), params)}, str(out), meta)
     return str(out)
 
 
 def test_episode_ends_name_the_rule_that_ended_each_early_refinement(tmp_path):
-    """A model that closes its fingers throughout, on two cuboids of the project's suite where
+    """A model that closes its fingers throughout (trained, and so tested, under the squeezed
+    reset), on two cuboids of the project's suite where
     that ends the refinement early (rows 167 and 239) and a sphere it holds: the re-run gives
     eval.py's episodes, and each early end is one of the env's two rules."""
     from mjxgrasp.env import cases as case_lib

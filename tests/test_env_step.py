@@ -60,7 +60,9 @@ def test_check_action_clips_and_zeroes_nan(env):
 
 def test_simulate_advances_the_clock_and_samples_finite_metrics(env, start):
     cfg = env.config
-    command = start.info["command"]
+    # the fingers commanded 0.28 rad past the reset's (a policy's tightening): the reset leaves
+    # only the grip the contact made
+    command = start.info["command"].at[:, 6:9].add(2 * cfg.max_finger_action)
     data, averaged = jax.jit(env._simulate)(
         start.data, command, jnp.zeros(2), start.info["case"].mass
     )
@@ -71,7 +73,7 @@ def test_simulate_advances_the_clock_and_samples_finite_metrics(env, start):
     assert sorted(averaged) == ["delta_cur", "delta_task", "eps_force", "eps_torque"]
     for value in averaged.values():
         assert value.shape == (cfg.num_envs,) and np.isfinite(np.asarray(value)).all()
-    assert (np.asarray(averaged["eps_force"]) > 0).all()  # the ground-truth grasps hold
+    assert (np.asarray(averaged["eps_force"]) > 0).all()  # the tightened grasps hold
     assert env._sanity(ro, start.data.readout).tolist() == [True, True]
     # a clock that did not advance (MuJoCo C's reset of an unstable simulation) is not sane
     assert env._sanity(start.data.readout, start.data.readout).tolist() == [False, False]

@@ -21,7 +21,7 @@ from mjxgrasp.data import default_suite_path
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.frameworks import observation_size
-from mjxgrasp.env.grasp_env import ACTION_SIZE
+from mjxgrasp.env.grasp_env import ACTION_SIZE, TEST_PROTOCOL_FIELDS
 from mjxgrasp.evaluate import cli, merge, report, runner
 from mjxgrasp.evaluate.export import export_actors, load_run_actors, run_metadata
 from mjxgrasp.evaluate.numpy_actor import NumpyActor
@@ -512,14 +512,10 @@ def test_test_protocol_current_puts_todays_reset_on_older_models(tmp_path):
     groups, info, current = cli._groups(parser.parse_args([*base, "--test-protocol", "current"]))
     (today,) = groups
     assert info["test_protocol"] == "current"
-    for field in ("contact_squeeze", "case_reset_tries", "retry_max_bow", "retry_min_pace"):
+    for field in TEST_PROTOCOL_FIELDS:
         assert getattr(today.env_config, field) == getattr(EnvConfig(), field)
     untouched = dataclasses.replace(
-        today.env_config,
-        **{
-            f: getattr(trained.env_config, f)
-            for f in ("contact_squeeze", "case_reset_tries", "retry_max_bow", "retry_min_pace")
-        },
+        today.env_config, **{f: getattr(trained.env_config, f) for f in TEST_PROTOCOL_FIELDS}
     )
     assert untouched == trained.env_config  # the action scales, rewards, physics as trained
     assert current.fingerprint() != config.fingerprint()
