@@ -48,8 +48,10 @@ tables() {
 }
 
 pilot() {
-  # --resume: a stopped pilot goes on from its last checkpoint
-  $PY train.py --preset cpu-study --physics "$PHYSICS" --out "$OUT/pilot" --resume
+  # a stopped pilot goes on from its last checkpoint (train.py refuses --resume without one)
+  local resume=()
+  [ -e "$OUT/pilot/checkpoint.npz" ] && resume=(--resume)
+  $PY train.py --preset cpu-study --physics "$PHYSICS" --out "$OUT/pilot" "${resume[@]}"
 }
 
 eval_pilot() {
