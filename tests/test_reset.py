@@ -20,10 +20,9 @@ from mjxgrasp.data import default_suite_path
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.grasp_env import GraspRefineEnv, euler_sxyz
-from mjxgrasp.env.grasp_script import close_until_contact, finger_touching
+from mjxgrasp.env.grasp_script import finger_touching
 from mjxgrasp.evaluate import cli as eval_cli
 from mjxgrasp.evaluate import report, runner
-from mjxgrasp.physics import pose_compose
 from mjxgrasp.scene.objects import object_height
 from mjxgrasp.train.config import CONFIG_VERSION, StudyConfig, config_from_saved, load_config_file
 from tests._physics_common import SQUEEZED
@@ -38,13 +37,7 @@ KNOCKED, STANDING = 93, 90
 def _close(config: EnvConfig, cases: case_lib.GraspCase):
     env = GraspRefineEnv(dataclasses.replace(config, num_envs=2, physics="c"), types=[0, 0])
 
-    @jax.jit
-    def run(c):
-        obj = env._object_params(c)
-        target = pose_compose(env.ground_truth_pose(c), c.wrist_error)
-        return close_until_contact(env.physics, obj, target, env.grasp_script, with_info=True)
-
-    data, info = run(cases)
+    data, info = jax.jit(lambda c: env.close_on(c, with_info=True))(cases)
     return env, data, jax.tree_util.tree_map(np.asarray, info)
 
 

@@ -348,18 +348,34 @@ class GraspRefineEnv:
             inertia_scale=jnp.asarray(case.inertia_scale, jnp.float32),
         )
 
+    def close_on(
+        self,
+        case: case_lib.GraspCase,
+        variation: ApproachVariation | None = None,
+        with_info: bool = False,
+    ):
+        """The reset's approach and close until contact on `case` (grasp_script.
+        close_until_contact, with its info trace if `with_info`), before the knock test."""
+        target = pose_compose(
+            self.ground_truth_pose(case), jnp.asarray(case.wrist_error, jnp.float32)
+        )
+        return close_until_contact(
+            self.physics,
+            self._object_params(case),
+            target,
+            self.grasp_script,
+            variation=variation,
+            with_info=with_info,
+        )
+
     def _initialise(self, case: case_lib.GraspCase, variation: ApproachVariation):
         """Approach (as `variation` says), close until contact, settle
         (grasp_script.close_until_contact). Returns (physics state, object start, ok flag: not
         knocked over, finite)."""
         cfg = self.config
         phys = self.physics
-        obj = self._object_params(case)
-        target = pose_compose(
-            self.ground_truth_pose(case), jnp.asarray(case.wrist_error, jnp.float32)
-        )
-        spawn_pos = phys.spawn_position(obj)
-        data = close_until_contact(phys, obj, target, self.grasp_script, variation=variation)
+        spawn_pos = phys.spawn_position(self._object_params(case))
+        data = self.close_on(case, variation)
         readout = phys.sense(data)
         shift = jnp.linalg.norm(readout.obj_pos - spawn_pos, axis=-1)
         if cfg.knock_test == "euler-l1":

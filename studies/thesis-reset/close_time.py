@@ -19,8 +19,6 @@ import numpy as np
 from mjxgrasp.constants import OBJECT_TYPES
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.grasp_env import GraspRefineEnv
-from mjxgrasp.env.grasp_script import close_until_contact
-from mjxgrasp.physics import pose_compose
 
 
 def main(argv=None) -> int:
@@ -37,13 +35,7 @@ def main(argv=None) -> int:
     env = GraspRefineEnv(config, types=types)
     cases = env.sample_cases(jax.random.key(args.seed))
 
-    @jax.jit
-    def run(cases):
-        obj = env._object_params(cases)
-        target = pose_compose(env.ground_truth_pose(cases), cases.wrist_error)
-        return close_until_contact(env.physics, obj, target, env.grasp_script, with_info=True)
-
-    _, info = run(cases)
+    _, info = jax.jit(lambda c: env.close_on(c, with_info=True))(cases)
     chunk = env.grasp_script.substeps * env.dt
     seconds = np.asarray(info["close_chunks"]) * chunk
     touched = np.asarray(info["touched"]).sum(-1)
