@@ -128,7 +128,8 @@ def test_a_study_on_slurm_survives_a_failed_and_a_stopped_task(cluster, tmp_path
     there (`scancel --batch --signal=TERM`): train.py saves, the task requeues itself and
     resumes. The collected models equal one process's run of the whole study bit for bit (a
     run of one framework trains as a run of several, and a resumed run as a straight one:
-    tests/test_study.py), and the collect job's evaluation holds every model."""
+    tests/test_study.py), as float16 stores them, and the collect job's evaluation holds every
+    model."""
     deadline = time.monotonic() + DEADLINE_S
     config, cases = _tiny_files(tmp_path)
     reference = tmp_path / "one-process"
@@ -225,13 +226,14 @@ def test_a_study_on_slurm_survives_a_failed_and_a_stopped_task(cluster, tmp_path
 
     from mjxgrasp.evaluate import export
 
-    collected = export.load_exported_actors(run / "results" / "eval-suite" / "actors")
+    collected = export.load_exported_actors(run / "results" / "actors")
     straight = export.load_run_actors(str(reference))
     assert sorted(collected) == sorted(straight) == ["epsdelta-full", "epsdelta-none"]
     for framework, (seeds, params) in collected.items():
         np.testing.assert_array_equal(seeds, [0, 1])
         for a, b in zip(_leaves(params), _leaves(straight[framework][1]), strict=True):
-            np.testing.assert_array_equal(a, b)
+            # stored in float16 (mjxgrasp.evaluate.pack): the trained value to 11 bits
+            np.testing.assert_allclose(a, b, rtol=2.0**-11, atol=2.0**-24)
     summary = json.loads((run / "eval" / "cases" / "summary.json").read_text())
     assert sorted(summary["frameworks"]) == ["epsdelta-full", "epsdelta-none"], summary.keys()
 

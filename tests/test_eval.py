@@ -22,8 +22,13 @@ from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.env.frameworks import observation_size
 from mjxgrasp.env.grasp_env import ACTION_SIZE, TEST_PROTOCOL_FIELDS
-from mjxgrasp.evaluate import cli, merge, report, runner
-from mjxgrasp.evaluate.export import export_actors, load_run_actors, run_metadata
+from mjxgrasp.evaluate import cli, merge, pack, report, runner
+from mjxgrasp.evaluate.export import (
+    export_actors,
+    load_exported_actors,
+    load_run_actors,
+    run_metadata,
+)
 from mjxgrasp.evaluate.numpy_actor import NumpyActor
 from mjxgrasp.evaluate.stats import paired_t_test, success_rate
 from mjxgrasp.train.config import StudyConfig, config_from_dict
@@ -178,6 +183,15 @@ def test_a_trained_run_loads_and_exports_for_numpy(trained_run):
         obs = rng.random((4, actor.obs_size)).astype(np.float32)
         expected = np.asarray(jnp.tanh(actor_apply(model, jnp.asarray(obs))[0]))
         np.testing.assert_allclose(actor.act(obs), expected, atol=1e-5)
+    # packed in float16 (one file per framework), the trained policies keep their actions
+    packed = os.path.join(os.path.dirname(trained_run), "packed-actors")
+    pack.pack_actors(out, packed)
+    for framework, (seeds, params) in load_exported_actors(packed).items():
+        np.testing.assert_array_equal(seeds, actors[framework][0])
+        obs = jnp.asarray(rng.random((256, params["trunk"][0]["w"].shape[1])), jnp.float32)
+        act = jax.vmap(lambda model, obs=obs: jnp.tanh(actor_apply(model, obs)[0]))
+        change = np.abs(act(params) - act(actors[framework][1]))
+        assert 0 < change.max() <= pack.FLOAT16_ACTION_TOLERANCE
 
 
 def test_eval_writes_every_output_and_they_agree(evaluated, small_suite):
@@ -523,3 +537,35 @@ def test_test_protocol_current_puts_todays_reset_on_older_models(tmp_path):
         parser.parse_args([*base, "--test-protocol", "newest"])
     with pytest.raises(ValueError, match="valid: trained, current"):
         runner.with_test_protocol(config, "newest")
+
+
+def test_model_seeds_pick_some_seeds_of_each_framework(tmp_path, capsys):
+    """--model-seeds: a study's first seeds, evaluated while the rest train; a seed a framework
+    lacks, a malformed list, or a baseline given it is refused by name."""
+    net = NetworkConfig(obs_size=observation_size("none"), act_size=ACTION_SIZE, hidden=(8,))
+    params = jax.vmap(lambda k: init_actor(k, net))(jax.random.split(jax.random.key(2), 5))
+    export_actors({"epsdelta-none": (np.arange(5), params)}, str(tmp_path / "actors"))
+    parser = cli.build_parser()
+    base = ["--actors", str(tmp_path / "actors")]
+    with pytest.warns(UserWarning, match="no study_config"):
+        (group,), info, _ = cli._groups(parser.parse_args([*base, "--model-seeds", "1-2,4"]))
+    np.testing.assert_array_equal(group.seeds, [1, 2, 4])
+    assert info["model_seeds"] == "1-2,4"
+    for leaf, full in zip(jax.tree.leaves(group.actors), jax.tree.leaves(params), strict=True):
+        np.testing.assert_array_equal(np.asarray(leaf), np.asarray(full)[[1, 2, 4]])
+    with (
+        pytest.warns(UserWarning),
+        pytest.raises(
+            ValueError,
+            match=r"has no models of seeds \[5, 6, 7\] \(it has seeds \[0, 1, 2, 3, 4\]\)",
+        ),
+    ):
+        cli._groups(parser.parse_args([*base, "--model-seeds", "3-7"]))
+    for argv in (
+        [*base, "--model-seeds", "3-1"],
+        ["--policy", "scripted", "--model-seeds", "0-3"],
+    ):
+        with pytest.raises(SystemExit):
+            cli._check_args(parser, parser.parse_args(argv))
+    err = capsys.readouterr().err
+    assert "give seeds as 'A-B' (A <= B)" in err and "--model-seeds picks trained models" in err

@@ -663,12 +663,13 @@ def test_finished_parts_are_collected_into_the_results_folder(tmp_path, capsys):
     assert parts.main(argv) == 0
     assert "collected: epsdelta-none" in capsys.readouterr().out
     assert parts.main([*argv, "--complete"]) == 0
-    seeds, params = export.load_exported_actors(results / "eval-suite" / "actors")["epsdelta-none"]
+    seeds, params = export.load_exported_actors(results / "actors")["epsdelta-none"]
     np.testing.assert_array_equal(seeds, [0, 1])
     for m, run in enumerate((first_run, later_run)):
         trained = export.load_run_actors(run)["epsdelta-none"][1]
         for a, b in zip(_leaves(trained), _leaves(params), strict=True):
-            np.testing.assert_array_equal(a[0], b[m])
+            # stored in float16 (mjxgrasp.evaluate.pack): the trained value to 11 bits
+            np.testing.assert_allclose(b[m], a[0], rtol=2.0**-11, atol=2.0**-24)
     training = results / "training"
     assert sorted(os.listdir(training / "runs")) == [
         "epsdelta-none.json",

@@ -14,6 +14,7 @@ import sys
 import time
 
 import jax  # noqa: E402
+import numpy as np  # noqa: E402
 
 from mjxgrasp import provenance  # noqa: E402
 from mjxgrasp.data import default_suite_path  # noqa: E402
@@ -84,6 +85,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--frameworks", default=None, help="only these frameworks of the run")
     parser.add_argument("--seeds", type=int, default=4, help="models of the random baseline")
     parser.add_argument(
+        "--model-seeds",
+        default=None,
+        help="only these seeds of each framework of the run or export: 'A-B' or 'A,B,...' "
+        "(e.g. a study's first seeds, evaluated while the rest train)",
+    )
+    parser.add_argument(
         "--out", default=None, help="output folder; None means RUN/eval, or runs/eval-POLICY"
     )
     parser.add_argument("--physics", default="auto", choices=BACKENDS, help=BACKEND_HELP)
@@ -148,6 +155,13 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         parser.error(f"--models-per-pass must be >= 1, got {args.models_per_pass}")
     if args.render < 0:
         parser.error(f"--render must be >= 0, got {args.render}")
+    if args.model_seeds is not None and not trained:
+        parser.error("--model-seeds picks trained models: it needs --run RUN or --actors DIR")
+    if args.model_seeds is not None:
+        try:
+            parse_seed_list(args.model_seeds)
+        except ValueError as error:
+            parser.error(str(error))
     if args.export and not (trained and args.run):
         parser.error("--export writes a run's actors: it needs --run RUN and --policy trained")
 
@@ -185,8 +199,43 @@ def _groups(args: argparse.Namespace) -> tuple[list[runner.ModelGroup], dict, St
         if missing:
             raise ValueError(f"frameworks {missing} are not in the run; it has {list(actors)}")
         actors = {f: actors[f] for f in wanted}
+    if args.model_seeds is not None:
+        actors = select_model_seeds(actors, parse_seed_list(args.model_seeds))
+        info["model_seeds"] = args.model_seeds
     config = runner.with_test_protocol(config, args.test_protocol)
     return runner.trained_groups(config, actors), info, config
+
+
+def parse_seed_list(text: str) -> list[int]:
+    """'0-3' -> [0, 1, 2, 3]; '0,5,7' -> [0, 5, 7]; ValueError naming the valid forms."""
+    seeds: list[int] = []
+    try:
+        for item in text.split(","):
+            first, _, last = item.strip().partition("-")
+            low, high = int(first), int(last or first)
+            if low < 0 or high < low:
+                raise ValueError(item)
+            seeds += range(low, high + 1)
+    except ValueError:
+        raise ValueError(
+            f"--model-seeds {text!r}: give seeds as 'A-B' (A <= B) or 'A,B,...' of ints >= 0"
+        ) from None
+    return sorted(set(seeds))
+
+
+def select_model_seeds(actors: dict, seeds: list[int]) -> dict:
+    """Each framework's models of `seeds` only; ValueError naming the seeds a framework lacks."""
+    out = {}
+    for framework, (held, params) in actors.items():
+        missing = sorted(set(seeds) - set(np.asarray(held).tolist()))
+        if missing:
+            raise ValueError(
+                f"--model-seeds: {framework} has no models of seeds {missing} (it has seeds "
+                f"{np.asarray(held).tolist()})"
+            )
+        index = np.flatnonzero(np.isin(held, seeds))
+        out[framework] = (np.asarray(held)[index], jax.tree.map(lambda x, i=index: x[i], params))
+    return out
 
 
 def refuse_overwrite(out: str, force: bool) -> bool:

@@ -26,7 +26,7 @@ import numpy as np
 from mjxgrasp.agent.networks import NetworkConfig, Params, init_actor
 from mjxgrasp.env.frameworks import observation_size
 from mjxgrasp.env.grasp_env import ACTION_SIZE
-from mjxgrasp.evaluate import numpy_actor
+from mjxgrasp.evaluate import numpy_actor, pack
 from mjxgrasp.train.checkpoint import load_meta
 from mjxgrasp.train.config import ConfigVersionError, StudyConfig, config_from_saved
 from mjxgrasp.train.frameworks import FRAMEWORKS
@@ -47,7 +47,7 @@ OBSERVATION_LAYOUT = (
     "('full'), the normal force ('normal') or the contact flag ('binary'); every input scaled to "
     "[0, 1] by the bounds; a link without contact reads 0 (mjxgrasp.env.frameworks.make_observation)"
 )
-_RESERVED = (
+RESERVED_META = (
     "format",
     "format_version",
     "framework",
@@ -264,35 +264,28 @@ def atomic_write(path: str, write) -> None:
         raise
 
 
-def export_actors(
-    actors: dict[str, tuple[np.ndarray, Params]],
-    out_dir: str | os.PathLike,
-    metadata: dict | None = None,
-    keep_seeds: dict[str, Iterable[int]] | None = None,
-) -> list[str]:
-    """Write one `out_dir/<framework>/seed_NNN.npz` per model; returns the written paths.
+def actor_models(
+    actors: dict[str, tuple[np.ndarray, Params]], metadata: dict | None = None
+) -> dict[str, list[tuple[list[tuple[np.ndarray, np.ndarray]], dict]]]:
+    """Each model of `actors` checked and described: framework -> [(layers, meta), ...].
 
-    Each file holds the model's float32 layers (`trunk_<i>_w`, `trunk_<i>_b`, `head_w`, `head_b`)
-    and a `meta` JSON entry: framework, its reward and contact frameworks, obs/act/hidden sizes,
-    seed, the action rule, the observation and action layouts, and the keys of `metadata` (e.g.
-    `run_metadata(run)`). A copy of numpy_actor.py goes to `out_dir` too (the last path
-    returned), so the folder is all a numpy-only controller needs. Every file is written
-    atomically. Refuses (ValueError) to mix with other seed files already in a framework folder,
-    except those of `keep_seeds[framework]` (a study collected in seed ranges, each trained
-    apart: mjxgrasp.train.parts).
+    layers: the model's float32 [(w, b), ...] of the trunk, then the head; meta: what every
+    exported file carries (framework, its reward and contact frameworks, obs/act/hidden sizes,
+    seed, the action rule, the observation and action layouts) and the keys of `metadata`.
+    Raises ValueError for reserved or unserialisable metadata, unknown frameworks, bad seeds and
+    params without init_actor's structure and sizes.
     """
-    out_dir = os.fspath(out_dir)
     metadata = dict(metadata or {})
-    clash = sorted(set(metadata) & set(_RESERVED))
+    clash = sorted(set(metadata) & set(RESERVED_META))
     if clash:
-        raise ValueError(f"metadata keys {clash} are reserved; reserved: {list(_RESERVED)}")
+        raise ValueError(f"metadata keys {clash} are reserved; reserved: {list(RESERVED_META)}")
     try:
         json.dumps(metadata)
     except TypeError as error:
         raise ValueError(f"metadata must be JSON-serialisable: {error}") from error
     if not actors:
         raise ValueError("actors is empty: nothing to export")
-    checked = {}
+    out = {}
     for framework, (seeds, params) in actors.items():
         if framework not in FRAMEWORKS:
             raise ValueError(
@@ -310,26 +303,10 @@ def export_actors(
                 f"actors[{framework!r}] seeds must be a non-empty 1-d array of distinct "
                 f"non-negative ints, got {seeds!r}"
             )
-        checked[framework] = (seeds, _check_actor_params(framework, seeds, params))
-    paths = []
-    for framework, (seeds, layers) in checked.items():
-        folder = os.path.join(out_dir, framework)
-        os.makedirs(folder, exist_ok=True)
-        kept = (keep_seeds or {}).get(framework, ())
-        names = {f"seed_{int(s):03d}.npz" for s in [*seeds, *kept]}
-        stale = sorted(n for n in os.listdir(folder) if _SEED_FILE.fullmatch(n) and n not in names)
-        if stale:
-            raise ValueError(
-                f"{folder} already holds other models {stale}; export to an empty folder so "
-                "load_exported_actors does not mix runs"
-            )
+        layers = _check_actor_params(framework, seeds, params)
         reward, contact = FRAMEWORKS[framework]
+        models = []
         for m, seed in enumerate(seeds):
-            arrays = {}
-            for i, (w, b) in enumerate(layers[:-1]):
-                w_key, b_key = numpy_actor.trunk_keys(i)
-                arrays[w_key], arrays[b_key] = w[m], b[m]
-            arrays["head_w"], arrays["head_b"] = layers[-1][0][m], layers[-1][1][m]
             meta = {
                 "format": "mjxgrasp-numpy-actor",
                 "format_version": numpy_actor.FORMAT_VERSION,
@@ -345,8 +322,49 @@ def export_actors(
                 "observation": OBSERVATION_LAYOUT,
                 **metadata,
             }
+            models.append(([(w[m], b[m]) for w, b in layers], meta))
+        out[framework] = models
+    return out
+
+
+def export_actors(
+    actors: dict[str, tuple[np.ndarray, Params]],
+    out_dir: str | os.PathLike,
+    metadata: dict | None = None,
+    keep_seeds: dict[str, Iterable[int]] | None = None,
+) -> list[str]:
+    """Write one `out_dir/<framework>/seed_NNN.npz` per model; returns the written paths.
+
+    Each file holds the model's float32 layers (`trunk_<i>_w`, `trunk_<i>_b`, `head_w`, `head_b`)
+    and a `meta` JSON entry (`actor_models`: the model's description and the keys of
+    `metadata`, e.g. `run_metadata(run)`). A copy of numpy_actor.py goes to `out_dir` too (the
+    last path returned), so the folder is all a numpy-only controller needs. Every file is
+    written atomically. Refuses (ValueError) to mix with other seed files already in a framework
+    folder, except those of `keep_seeds[framework]` (a study collected in seed ranges, each
+    trained apart: mjxgrasp.train.parts).
+    """
+    out_dir = os.fspath(out_dir)
+    models = actor_models(actors, metadata)
+    paths = []
+    for framework, entries in models.items():
+        folder = os.path.join(out_dir, framework)
+        os.makedirs(folder, exist_ok=True)
+        kept = (keep_seeds or {}).get(framework, ())
+        names = {f"seed_{int(s):03d}.npz" for s in [*(m["seed"] for _, m in entries), *kept]}
+        stale = sorted(n for n in os.listdir(folder) if _SEED_FILE.fullmatch(n) and n not in names)
+        if stale:
+            raise ValueError(
+                f"{folder} already holds other models {stale}; export to an empty folder so "
+                "load_exported_actors does not mix runs"
+            )
+        for layers, meta in entries:
+            arrays = {}
+            for i, (w, b) in enumerate(layers[:-1]):
+                w_key, b_key = numpy_actor.trunk_keys(i)
+                arrays[w_key], arrays[b_key] = w, b
+            arrays["head_w"], arrays["head_b"] = layers[-1]
             arrays[numpy_actor.META_KEY] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
-            path = os.path.join(folder, f"seed_{int(seed):03d}.npz")
+            path = os.path.join(folder, f"seed_{meta['seed']:03d}.npz")
             atomic_write(path, lambda stream, arrays=arrays: np.savez(stream, **arrays))
             paths.append(path)
     source = numpy_actor.__file__
@@ -370,29 +388,22 @@ def exported_study_config(actors_dir: str | os.PathLike) -> StudyConfig:
     actors_dir = os.fspath(actors_dir)
     first: tuple[str, StudyConfig] | None = None
     undated = False
-    for framework in FRAMEWORKS:
-        folder = os.path.join(actors_dir, framework)
-        names = sorted(os.listdir(folder)) if os.path.isdir(folder) else []
-        for name in (n for n in names if _SEED_FILE.fullmatch(n)):
-            path = os.path.join(folder, name)
-            meta = numpy_actor.read_model_file(path)[2]
-            undated = undated or "study_config" not in meta
-            try:
-                config = config_from_saved(meta.get("study_config", {}))
-            except ConfigVersionError as error:
-                raise ValueError(f"{path}: {error}") from error
-            if first is None:
-                first = (path, config)
-                continue
-            differences = _differences(
-                _evaluated_settings(first[1]), _evaluated_settings(config), ""
+    for path, meta in _model_metas(actors_dir):
+        undated = undated or "study_config" not in meta
+        try:
+            config = config_from_saved(meta.get("study_config", {}))
+        except ConfigVersionError as error:
+            raise ValueError(f"{path}: {error}") from error
+        if first is None:
+            first = (path, config)
+            continue
+        differences = _differences(_evaluated_settings(first[1]), _evaluated_settings(config), "")
+        if differences:
+            raise ValueError(
+                f"the actors in {actors_dir} were not trained under the same env: "
+                f"{first[0]} and {path} differ in {'; '.join(differences[:3])}; evaluate "
+                "them from separate folders"
             )
-            if differences:
-                raise ValueError(
-                    f"the actors in {actors_dir} were not trained under the same env: "
-                    f"{first[0]} and {path} differ in {'; '.join(differences[:3])}; evaluate "
-                    "them from separate folders"
-                )
     if first is None:
         raise ValueError(f"no exported actors in {actors_dir}")
     if undated:
@@ -422,8 +433,25 @@ def _differences(a: object, b: object, where: str) -> list[str]:
     return [] if a == b else [f"{where} ({a!r} vs {b!r})"]
 
 
-def load_exported_actors(actors_dir: str | os.PathLike) -> dict[str, tuple[np.ndarray, Params]]:
-    """An export read back: framework -> (seeds, actor params stacked in seed order, jnp arrays).
+def _model_metas(actors_dir: str):
+    """(where, meta) of every model of an export or a packed folder, in FRAMEWORKS order."""
+    packed = pack.packed_frameworks(actors_dir)
+    if packed:
+        for framework in packed:
+            path = os.path.join(actors_dir, f"{framework}.npz")
+            for meta in pack.read_packed(path)[0]:
+                yield f"{path} (seed {meta.get('seed')})", meta
+        return
+    for framework in FRAMEWORKS:
+        folder = os.path.join(actors_dir, framework)
+        names = sorted(os.listdir(folder)) if os.path.isdir(folder) else []
+        for name in (n for n in names if _SEED_FILE.fullmatch(n)):
+            path = os.path.join(folder, name)
+            yield path, numpy_actor.read_model_file(path)[2]
+
+
+def exported_models(actors_dir: str | os.PathLike) -> dict[str, list[tuple[list, dict]]]:
+    """A per-model export read and checked: framework -> [([(w, b), ...], meta), ...] by seed.
 
     Raises FileNotFoundError for a missing folder and ValueError naming the file for an empty
     folder, a malformed model file, a file whose meta disagrees with its place (framework folder,
@@ -451,9 +479,10 @@ def load_exported_actors(actors_dir: str | os.PathLike) -> dict[str, tuple[np.nd
         found[framework] = [(seed, os.path.join(folder, name)) for seed, name in files]
     if not found:
         raise ValueError(
-            f"no exported actors in {actors_dir} (expected {actors_dir}/<framework>/seed_NNN.npz)"
+            f"no exported actors in {actors_dir} (expected {actors_dir}/<framework>/seed_NNN.npz, "
+            "or <framework>.npz files of mjxgrasp.evaluate.pack)"
         )
-    out: dict[str, tuple[np.ndarray, Params]] = {}
+    out: dict[str, list[tuple[list, dict]]] = {}
     for framework in (f for f in FRAMEWORKS if f in found):
         models = []
         for seed, path in found[framework]:
@@ -464,25 +493,48 @@ def load_exported_actors(actors_dir: str | os.PathLike) -> dict[str, tuple[np.nd
                     f"{meta.get('seed')!r}, but the file sits at framework {framework!r} seed {seed}"
                 )
             shapes = [(w.shape, b.shape) for w, b in [*trunk, head]]
-            if models and shapes != models[0][1]:
+            if models and shapes != [(w.shape, b.shape) for w, b in models[0][0]]:
                 raise ValueError(
-                    f"{path} has layer shapes {shapes}, unlike {found[framework][0][1]} "
-                    f"({models[0][1]}): one framework's seeds must share a network"
+                    f"{path} has layer shapes {shapes}, unlike {found[framework][0][1]}: "
+                    "one framework's seeds must share a network"
                 )
-            models.append(([*trunk, head], shapes))
-        layers = [m[0] for m in models]
-        stacked = [
-            {
-                "w": jnp.asarray(np.stack([m[i][0] for m in layers])),
-                "b": jnp.asarray(np.stack([m[i][1] for m in layers])),
-            }
-            for i in range(len(layers[0]))
-        ]
-        params = {"trunk": stacked[:-1], "head": stacked[-1]}
-        seeds = np.array([seed for seed, _ in found[framework]])
-        _check_actor_params(framework, seeds, params)
-        out[framework] = (seeds, params)
+            models.append(([*trunk, head], meta))
+        out[framework] = models
     return out
+
+
+def load_exported_actors(actors_dir: str | os.PathLike) -> dict[str, tuple[np.ndarray, Params]]:
+    """An export read back: framework -> (seeds, actor params stacked in seed order, jnp arrays).
+
+    `actors_dir` is a per-model export (`export_actors`) or a packed folder of
+    ``<framework>.npz`` files (mjxgrasp.evaluate.pack). Raises FileNotFoundError for a missing
+    folder and ValueError naming the file for anything malformed (`exported_models`,
+    `pack.read_packed`) or a folder that mixes the two layouts.
+    """
+    actors_dir = os.fspath(actors_dir)
+    if pack.packed_frameworks(actors_dir):
+        mixed = [f for f in FRAMEWORKS if os.path.isdir(os.path.join(actors_dir, f))]
+        if mixed:
+            raise ValueError(
+                f"{actors_dir} holds packed <framework>.npz files and per-model folders "
+                f"{mixed}; keep the two layouts in separate folders"
+            )
+        loaded = pack.load_packed(actors_dir)
+    else:
+        loaded = {}
+        for framework, models in exported_models(actors_dir).items():
+            stacked = [
+                {
+                    "w": jnp.asarray(np.stack([layers[i][0] for layers, _ in models])),
+                    "b": jnp.asarray(np.stack([layers[i][1] for layers, _ in models])),
+                }
+                for i in range(len(models[0][0]))
+            ]
+            seeds = np.array([meta["seed"] for _, meta in models])
+            loaded[framework] = (seeds, {"trunk": stacked[:-1], "head": stacked[-1]})
+    for framework, (seeds, params) in loaded.items():
+        _check_actor_params(framework, seeds, params)
+    return loaded
 
 
 def main(argv: list[str] | None = None) -> list[str]:

@@ -75,7 +75,7 @@ def read_model_file(
             f"exported actor {path} has unexpected entries {sorted(names - known)} "
             "(trunk layers must be numbered 0..n-1 without gaps)"
         )
-    _check_layers(path, trunk, head, meta)
+    check_layers(path, trunk, head, meta)
     return trunk, head, meta
 
 
@@ -96,7 +96,8 @@ def _read_arrays(path: str) -> dict[str, np.ndarray]:
             raise ValueError(f"exported actor {path} is damaged: {error}") from error
 
 
-def _check_layers(path: str, trunk: list, head: tuple, meta: dict) -> None:
+def check_layers(path: str, trunk: list, head: tuple, meta: dict) -> None:
+    """ValueError naming `path` unless the layers are float32, chain, and agree with `meta`."""
     size = None
     for index, (w, b) in enumerate([*trunk, head]):
         name = "head" if index == len(trunk) else f"trunk_{index}"
@@ -139,7 +140,7 @@ class NumpyActor:
         head: tuple[np.ndarray, np.ndarray],
         meta: dict,
     ) -> None:
-        _check_layers("<arrays>", trunk, head, meta)
+        check_layers("<arrays>", trunk, head, meta)
         self.trunk = [(np.asarray(w, np.float32), np.asarray(b, np.float32)) for w, b in trunk]
         self.head = tuple(np.asarray(x, np.float32) for x in head)
         self.meta = dict(meta)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import gzip
 import json
+import lzma
 import math
 import os
 import time
@@ -61,13 +62,18 @@ def write_cases_csv(table: dict[str, np.ndarray], path: str) -> None:
     os.replace(temporary, path)
 
 
+CASES_FILES = ("cases.csv", "cases.csv.gz", "cases.csv.xz")
+
+
 def cases_file(folder: str) -> str:
-    """The cases table of an eval.py output folder: cases.csv, or cases.csv.gz where gzipped."""
-    for name in ("cases.csv", "cases.csv.gz"):
+    """The cases table of an eval.py output folder: cases.csv, or cases.csv.gz where gzipped
+    (or cases.csv.xz, as a study's record keeps it: `xz -9` holds the 280 models' rows of each
+    case in a third of gzip's size)."""
+    for name in CASES_FILES:
         path = os.path.join(folder, name)
         if os.path.isfile(path):
             return path
-    raise FileNotFoundError(f"{folder}: no cases.csv or cases.csv.gz (not an eval.py output)")
+    raise FileNotFoundError(f"{folder}: no {' or '.join(CASES_FILES)} (not an eval.py output)")
 
 
 def case_columns(table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -78,14 +84,15 @@ def case_columns(table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def open_cases(path: str) -> IO[str]:
-    """A cases.csv opened as text for csv readers; a path ending .gz is read through gzip."""
-    opener = gzip.open if os.fspath(path).endswith(".gz") else open
+    """A cases.csv opened as text for csv readers; a path ending .gz or .xz is decompressed."""
+    path = os.fspath(path)
+    opener = {".gz": gzip.open, ".xz": lzma.open}.get(os.path.splitext(path)[1], open)
     return opener(path, "rt", newline="")
 
 
 def read_cases_csv(path: str) -> dict[str, np.ndarray]:
     """The cases table back from cases.csv (strings, ints and floats as written; a column of
-    LATER_COLUMNS that an older file lacks reads NaN). A path ending .gz is read through gzip."""
+    LATER_COLUMNS that an older file lacks reads NaN). A path ending .gz or .xz is decompressed."""
     with open_cases(path) as handle:
         reader = csv.DictReader(handle)
         found = reader.fieldnames or []

@@ -5,9 +5,11 @@ A model's training depends only on its framework and seed, so the parts hold the
 one run of the whole study: bit for bit for a framework's whole seed range, to float rounding for
 a seed range trained apart (a batch of another size rounds differently: tests/test_study.py).
 A part's checkpoint (hundreds of MB with its replay buffers) stays on the machine that trained
-it; what `collect` keeps is what the study's evaluation and report need, small enough to commit:
+it; what `collect` keeps is what the study's evaluation and report need, small enough to commit
+(the actors in float16, one file per framework: each model's action within
+`pack.FLOAT16_ACTION_TOLERANCE` of the trained one, checked as it is stored):
 
-    RESULTS/eval-suite/actors/<framework>/seed_NNN.npz  the exported actors (eval.py --actors)
+    RESULTS/actors/<framework>.npz                      the actors in float16 (evaluate.pack; eval.py --actors)
     RESULTS/training/logs/<framework>/seed_NNN.csv.gz   episode logs (evaluate.plots.training_curves)
     RESULTS/training/tensorboard/<part>/                the run's TensorBoard scalars
     RESULTS/training/runs/<part>.json                   the run's config.json and iterations done
@@ -32,7 +34,7 @@ import shutil
 import sys
 from typing import Any
 
-from mjxgrasp.evaluate import export
+from mjxgrasp.evaluate import export, pack
 from mjxgrasp.train.checkpoint import load_meta
 from mjxgrasp.train.config import (
     StudyConfig,
@@ -43,7 +45,7 @@ from mjxgrasp.train.config import (
 from mjxgrasp.train.frameworks import parse_frameworks
 from mjxgrasp.train.study import CHECKPOINT
 
-ACTORS = os.path.join("eval-suite", "actors")
+ACTORS = "actors"
 TRAINING = "training"
 _LOG_FILE = re.compile(r"seed_(\d+)\.csv")
 
@@ -149,12 +151,13 @@ def collect(run_dir: str, results_dir: str) -> dict[str, Any]:
             f"{run_dir} has not finished: {done} of {total} iterations; continue it with "
             f"`python train.py --out {run_dir} --resume`, then collect it"
         )
-    files = export.export_actors(
-        export.load_run_actors(run_dir),
-        os.path.join(results_dir, ACTORS),
-        export.run_metadata(run_dir),
-        keep_seeds=others,
-    )
+    models = export.actor_models(export.load_run_actors(run_dir), export.run_metadata(run_dir))
+    files = [
+        pack.add_models(
+            os.path.join(results_dir, ACTORS), framework, entries, others.get(framework, ())
+        )
+        for framework, entries in models.items()
+    ]
     training = os.path.join(results_dir, TRAINING)
     with open(os.path.join(run_dir, "config.json")) as handle:
         saved = json.load(handle)
