@@ -12,28 +12,32 @@
 # there for the next, while one framework's 40 models train in about 2 h (20 in 1 h: a seed range
 # trained apart holds the same models to float rounding, not bit for bit). A part trains
 # runs/NAME-parts/FRAMEWORK[.seeds-SSS-EEE] and, once finished, `python -m mjxgrasp.train.parts collect` keeps
-# its actors (results/NAME/eval-suite/actors), gzipped episode logs and TensorBoard scalars
-# (results/NAME/training) for committing. The parts hold the models one run of the whole study
+# its actors (RESULTS/actors, packed: one float16 file per framework), gzipped episode logs and TensorBoard scalars
+# (RESULTS/training) for committing. The parts hold the models one run of the whole study
 # trains, bit for bit (tests/test_study.py::test_a_study_trained_in_parts_holds_the_same_models_as_one_run).
-# NAME (default study-40) names runs/NAME and results/NAME; CONFIG (default studies/squeezed-40/config.toml:
+# NAME (default study-40) names runs/NAME; RESULTS (default runs/NAME-results) is the collected record; CONFIG (default studies/squeezed-40/config.toml:
 # the squeezed reset, chunked for a machine that stops) is the run's config file. eval writes
-# results/NAME/eval-{suite,paper,fresh} and the zero action's results/NAME/baselines/scripted-{suite,
+# RESULTS/eval-{suite,paper,fresh} and the zero action's RESULTS/baselines/scripted-{suite,
 # paper,fresh}; the fresh suite is drawn from FRESH_SEED (eval.py --suite-seed), a seed chosen after
 # the models are final. It evaluates the collected parts (eval.py --actors) where there are any,
 # otherwise the whole run (exporting its actors). Parts are evaluated on the two known suites as
-# they are collected (eval-part: results/NAME/eval-parts/{suite,paper}/FRAMEWORK, cases.csv
+# they are collected (eval-part: RESULTS/eval-parts/{suite,paper}/FRAMEWORK, cases.csv
 # gzipped) and merged by eval (python -m mjxgrasp.evaluate.merge: the rows and figures of one
 # evaluation of every framework, tests/test_eval.py); eval evaluates any part not yet done, and
 # refuses to draw the fresh suite before every part is collected (PARTIAL=1 overrides). The fresh
-# suite is evaluated a framework at a time too (results/NAME/eval-parts/fresh-SEED/FRAMEWORK), so a
+# suite is evaluated a framework at a time too (RESULTS/eval-parts/fresh-SEED/FRAMEWORK), so a
 # stop loses one framework's evaluation at most: rerun eval with the same FRESH_SEED.
+# This folder's record was made with RESULTS=results/study-40, then moved here: the actors packed
+# into actors/ (float16, one file per framework: python -m mjxgrasp.evaluate.pack RESULTS/eval-suite/actors
+# studies/squeezed-40/actors), the merged cases tables recompressed (xz -9e) and eval-parts/ dropped
+# (merged whole into eval-*/).
 set -euo pipefail
 shopt -s nullglob
 cd "$(dirname "$0")/../.."
 name=${NAME:-study-40}
 config=${CONFIG:-studies/squeezed-40/config.toml}
 run=runs/$name
-results=results/$name
+results=${RESULTS:-runs/$name-results}
 paper=../shared/reference/paper_test_cases.csv
 py=.venv/bin/python
 usage() {
@@ -53,7 +57,7 @@ eval_part() {
         paper) cases=(--cases "$paper") ;;
         fresh-*) cases=(--suite-seed "${suite#fresh-}") ;;
         esac
-        $py eval.py --actors "$results/eval-suite/actors" --frameworks "$framework" "${cases[@]}" \
+        $py eval.py --actors "$results/actors" --frameworks "$framework" "${cases[@]}" \
             --out "$out" --no-plots --force --no-progress
         gzip -n -f "$out/cases.csv"
     done
@@ -92,7 +96,7 @@ status)
     $py -m mjxgrasp.train.parts status "$results"
     ;;
 slurm)
-    # one task per framework (its 40 models bit for bit as one run), collected into results/NAME
+    # one task per framework (its 40 models bit for bit as one run), collected into RESULTS
     # and evaluated on the project's suite and the thesis's cases by the job after the array
     $py -m mjxgrasp.cluster submit --out "runs/$name-slurm" --name "$name" --config "$config" \
         --frameworks all --seeds 40 --seeds-per-task 40 --results "$results" \
@@ -108,7 +112,7 @@ eval)
     in_parts=false
     [[ -d $results/training/runs ]] && in_parts=true
     if $in_parts; then
-        models=(--actors "$results/eval-suite/actors")
+        models=(--actors "$results/actors")
         export=()
     else
         models=(--run "$run")
