@@ -1,4 +1,4 @@
-"""The analysis scripts (analysis/, and the squeezed study's in studies/squeezed-40/) on
+"""The analyses of mjxgrasp.analysis (and the squeezed study's own in studies/squeezed-40/) on
 evaluations and models the tests make themselves."""
 
 import dataclasses
@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from mjxgrasp.analysis import action_ablation, episode_ends, seed_subsets, tables, versus_scripted
 from mjxgrasp.data import default_suite_path
 from mjxgrasp.evaluate import export, report
 from mjxgrasp.evaluate.runner import TABLE_COLUMNS
@@ -22,7 +23,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SQUEEZED_FILE = os.path.join(ROOT, "configs", "squeezed-reset.toml")
 
 
-def _script(name: str, folder: str = "analysis"):
+def _study_script(name: str, folder: str):
+    """A study's own analysis script, loaded from its file (studies/ is no package)."""
     spec = importlib.util.spec_from_file_location(name, os.path.join(ROOT, folder, f"{name}.py"))
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -47,7 +49,6 @@ def _table(rng: np.random.Generator, rates: dict[str, np.ndarray], cases: int) -
 
 
 def test_seed_subsets_report_the_groups_means_and_the_orderings_over_seeds():
-    subsets = _script("seed_subsets")
     rng = np.random.default_rng(3)
     seeds = 8
     table = _table(
@@ -58,7 +59,7 @@ def test_seed_subsets_report_the_groups_means_and_the_orderings_over_seeds():
         },
         cases=60,
     )
-    lines = subsets.subsets_report(table, [4])
+    lines = seed_subsets.subsets_report(table, [4])
     assert lines[0] == "8 seeds; groups: 2 of 4"
     held = table["sustained_holding"]
     rates = {
@@ -84,10 +85,9 @@ def test_seed_subsets_report_the_groups_means_and_the_orderings_over_seeds():
 
 
 def test_seed_subsets_refuse_a_folder_without_cases(tmp_path, capsys):
-    subsets = _script("seed_subsets")
     with pytest.raises(SystemExit):
-        subsets.main([str(tmp_path)])
-    assert "no cases.csv or cases.csv.gz" in capsys.readouterr().err
+        seed_subsets.main([str(tmp_path)])
+    assert "no cases.csv" in capsys.readouterr().err
 
 
 def _eval_folder(folder, table: dict) -> None:
@@ -105,7 +105,6 @@ def _eval_folder(folder, table: dict) -> None:
 
 
 def test_tables_read_a_gzipped_cases_file_as_the_plain_one(tmp_path):
-    tables = _script("results_tables")
     rng = np.random.default_rng(5)
     rates = {"epsdelta-full": rng.uniform(0.8, 0.95, 4), "delta-full": rng.uniform(0.3, 0.5, 4)}
     _eval_folder(tmp_path / "eval-suite", _table(rng, rates, cases=48))
@@ -122,7 +121,6 @@ def test_tables_read_a_gzipped_cases_file_as_the_plain_one(tmp_path):
 
 def test_goal_lines_do_not_call_met_what_the_zero_action_holds_too(tmp_path):
     """epsdelta-full above the thesis's sphere figure but below the zero action: not met."""
-    tables = _script("results_tables")
     rng = np.random.default_rng(7)
     _eval_folder(tmp_path / "eval-suite", _table(rng, {"epsdelta-full": [0.85] * 4}, cases=48))
     zero = _table(rng, {"scripted": np.array([1.0])}, cases=48)
@@ -142,7 +140,6 @@ def test_goal_lines_do_not_call_met_what_the_zero_action_holds_too(tmp_path):
 
 
 def test_suites_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
-    tables = _script("results_tables")
     rng = np.random.default_rng(9)
     study, base = tmp_path / "study", tmp_path / "baselines"
     held = {}
@@ -176,7 +173,7 @@ def test_suites_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
     assert zero_cells == [f"{100 * held[s]['zero']:.1f}" for s in ("suite", "fresh")]
 
 
-def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
+def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path, capsys):
     """The zero action on three of the project's cases under the squeezed reset (the cases were
     found under it): one the reset knocks over on every try, one where a finger closes to its
     limit in the reset, one it holds."""
@@ -193,17 +190,19 @@ def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
     argv = ["--policy", "scripted", "--cases", str(tmp_path / "cases.csv"), "--out", str(out)]
     assert cli.main([*argv, "--config", SQUEEZED_FILE, "--no-plots", "--no-progress"]) == 0
     squeezed = load_config_file(SQUEEZED_FILE).env
-    ends = _script("episode_ends")
     table = report.read_cases_csv(str(out / "cases.csv"))
-    index, cases = ends.suite_cases(table)
+    index, cases = episode_ends.suite_cases(table)
     np.testing.assert_allclose(cases.mass, picked.mass, rtol=1e-8)
-    classes = ends.reset_classes(squeezed, cases)
+    classes = episode_ends.reset_classes(squeezed, cases)
     np.testing.assert_array_equal(classes["knocked over"], [True, False, False])
     np.testing.assert_array_equal(classes["finger at its limit"], [True, True, False])
     row = np.searchsorted(index, table["case_index"])
-    stage = ends.trial_stages(table, classes, row, squeezed)
+    stage = episode_ends.trial_stages(table, classes, row, squeezed)
     np.testing.assert_array_equal(stage, [0, 1, -1])
-    lines = ends.stage_report(str(out), squeezed)
+    capsys.readouterr()
+    episode_ends.main([str(out), "--config", SQUEEZED_FILE])  # the reset re-run under its config
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == f"# {out}: 3 cases"
     assert "cylinder: 1 cases, knocked over 1, a finger at its limit 0" in lines
     assert "sphere: 2 cases, knocked over 0, a finger at its limit 1" in lines
     assert any(
@@ -217,7 +216,7 @@ def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path):
     # an evaluation whose reset differs from this one's is refused, not tabulated
     table["reset_unstable"][:] = 0.0
     with pytest.raises(SystemExit, match="knocks over other cases"):
-        ends.check(table, stage, classes, row)
+        episode_ends.check(table, stage, classes, row)
 
 
 def _closing_export(out) -> str:
@@ -235,42 +234,117 @@ def _closing_export(out) -> str:
     return str(out)
 
 
-def test_episode_ends_name_the_rule_that_ended_each_early_refinement(tmp_path):
-    """A model that closes its fingers throughout (trained, and so tested, under the squeezed
-    reset), on two cuboids of the project's suite where
-    that ends the refinement early (rows 167 and 239) and a sphere it holds: the re-run gives
-    eval.py's episodes, and each early end is one of the env's two rules."""
+@pytest.fixture(scope="module")
+def closing_eval(tmp_path_factory):
+    """The closing model's export, three cases of the project's suite (rows 167 and 239, two
+    cuboids where closing ends the refinement early, and row 0, a sphere it holds) and eval.py's
+    output of the model on them: (actors folder, cases file, eval folder)."""
     from mjxgrasp.env import cases as case_lib
     from mjxgrasp.evaluate import cli
 
-    actors = _closing_export(tmp_path / "actors")
+    root = tmp_path_factory.mktemp("closing")
+    actors = _closing_export(root / "actors")
     suite = case_lib.load_cases(default_suite_path())
     picked = jax.tree_util.tree_map(lambda x: np.asarray(x)[[167, 239, 0]], suite)
-    case_lib.save_cases(tmp_path / "cases.csv", picked)
-    out = tmp_path / "eval"
-    argv = [
-        "--actors",
-        actors,
-        "--frameworks",
-        "epsdelta-full",
-        "--cases",
-        str(tmp_path / "cases.csv"),
-    ]
+    cases = str(root / "cases.csv")
+    case_lib.save_cases(cases, picked)
+    out = root / "eval"
+    argv = ["--actors", actors, "--frameworks", "epsdelta-full", "--cases", cases]
     assert cli.main([*argv, "--out", str(out), "--no-plots", "--no-progress"]) == 0
+    return actors, cases, out
+
+
+def test_episode_ends_name_the_rule_that_ended_each_early_refinement(closing_eval):
+    """A model that closes its fingers throughout (trained, and so tested, under the squeezed
+    reset), on two cuboids where that ends the refinement early and a sphere it holds: the re-run
+    gives eval.py's episodes, and each early end is one of the env's two rules."""
+    actors, _, out = closing_eval
     table = report.read_cases_csv(str(out / "cases.csv"))
     seed0 = table["seed"] == 0
     order = np.argsort(table["case_index"][seed0])
     lengths = table["episode_length"][seed0][order]
     assert lengths[0] <= 15 and lengths[1] <= 15 and lengths[2] == 27  # 2 refinements end early
-    lines = _script("episode_ends").refine_end_causes(str(out), actors, "epsdelta-full", [0])
+    lines = episode_ends.refine_end_causes(str(out), actors, "epsdelta-full", [0])
     box = next(line for line in lines if line.startswith("box"))
     counts = [int(cell.rsplit(" ", 1)[1]) for cell in box.split(": ", 1)[1].split(", ")]
     assert box.startswith("box (2 trials)") and sum(counts) == 2
     assert "sphere (1 trials): object moved 0, finger past its limit 0, both 0" in lines
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # no cylinder: its rate is nan
+def test_action_ablation_reproduces_eval_and_masks_each_part(closing_eval, capsys):
+    """The closing model (wrist still, fingers closing) with parts of its action zeroed: the
+    whole policy gives eval.py's success case by case, the fingers alone the same, and the
+    wrist alone the zero action's, which differs (it keeps the cuboids' refinement going)."""
+    from mjxgrasp.env import cases as case_lib
+
+    actors, cases_path, out = closing_eval
+    variants = "policy,fingers,wrist,zero"
+    argv = [actors, "--frameworks", "epsdelta-full", "--variants", variants, "--cases", cases_path]
+    action_ablation.main(argv)
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == f"epsdelta-full, 1 seeds, 3 cases ({cases_path})"
+    success = {
+        line.split(": ", 1)[0]: line.split(": ", 1)[1].rsplit(" (", 1)[0] for line in lines[1:]
+    }
+    assert list(success) == [action_ablation.VARIANTS[v][0] for v in variants.split(",")]
+    table = report.read_cases_csv(str(out / "cases.csv"))
+    held = table["sustained_holding"][np.argsort(table["case_index"])] > 0.5
+    cases = case_lib.load_cases(cases_path)
+    letters = case_lib.case_letter(cases.trans_l2_error)
+    expected = report.success_line(held, np.asarray(cases.object_type), letters)
+    assert success["the policy"] == expected
+    assert success["fingers only"] == expected
+    assert success["wrist only"] == success["zero action"] != expected
+
+
+def _versus_folders(tmp_path, rng) -> tuple[dict, dict]:
+    """A trained evaluation (two frameworks, three seeds) and the zero action's (one seed) of
+    the same 48 cases, as eval.py folders under tmp_path; their tables."""
+    trained = _table(rng, {"epsdelta-full": [0.9, 0.8, 0.85], "delta-full": [0.4, 0.5, 0.3]}, 48)
+    zero = _table(rng, {"scripted": np.array([0.6])}, cases=48)
+    _eval_folder(tmp_path / "eval-suite", trained)
+    _eval_folder(tmp_path / "scripted-suite", zero)
+    return trained, zero
+
+
+def test_versus_scripted_counts_trials_won_and_lost_against_the_zero_action(tmp_path, capsys):
+    rng = np.random.default_rng(11)
+    trained, zero = _versus_folders(tmp_path, rng)
+    # the zero action's cases gzipped: read as the plain file
+    plain = tmp_path / "scripted-suite" / "cases.csv"
+    with open(plain, "rb") as src, gzip.open(f"{plain}.gz", "wb") as dst:
+        shutil.copyfileobj(src, dst)
+    plain.unlink()
+    versus_scripted.main([str(tmp_path / "eval-suite"), str(tmp_path / "scripted-suite")])
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split(":", 1)[0] for line in lines] == ["epsdelta-full", "delta-full"]
+    base = zero["sustained_holding"][np.argsort(zero["case_index"])] > 0.5
+    letters = np.array(list("ABCDEFGH"))
+    for name, line in zip(("epsdelta-full", "delta-full"), lines, strict=True):
+        mine = trained["framework"] == name
+        held = trained["sustained_holding"][mine] > 0.5
+        theirs = base[trained["case_index"][mine]]
+        letter = letters[trained["case_index"][mine] % 8]
+        by_case = " ".join(
+            f"{c} {100 * held[letter == c].mean():.0f}/{100 * theirs[letter == c].mean():.0f}"
+            for c in letters
+        )
+        assert line == (
+            f"{name}: won {np.sum(held & ~theirs)}, lost {np.sum(~held & theirs)} of "
+            f"{mine.sum()} trials; held % by case (trained/zero action): {by_case}"
+        )
+
+
+def test_versus_scripted_refuses_a_folder_without_cases(tmp_path, capsys):
+    _versus_folders(tmp_path, np.random.default_rng(12))
+    with pytest.raises(SystemExit):
+        versus_scripted.main([str(tmp_path / "eval-suite"), str(tmp_path / "nothing")])
+    assert "no cases.csv" in capsys.readouterr().err
+
+
 def test_reset_protocol_report_counts_each_kind_of_reset():
-    protocol = _script("reset_protocol", os.path.join("studies", "squeezed-40"))
+    protocol = _study_script("reset_protocol", os.path.join("studies", "squeezed-40"))
     cases = type("Cases", (), {"object_type": np.array([0, 0, 0, 0, 1, 2])})()
     outcome = {
         "held": np.array([True, False, False, True, True, False]),

@@ -119,6 +119,18 @@ def test_console_scripts_answer_help(installed):
         assert word in out, out
 
 
+def test_the_analyses_ship_with_the_package(installed):
+    """mjxgrasp.analysis is in the wheel: its modules import from the venv and run with -m."""
+    python, _, work = installed
+    names = ("tables", "seed_subsets", "versus_scripted", "episode_ends", "action_ablation")
+    code = "; ".join(f"import mjxgrasp.analysis.{n} as m; print(m.__file__)" for n in names)
+    files = _run([python, "-c", code], work, _env()).stdout.split()
+    venv = str(python.parents[1])
+    assert len(files) == len(names) and all(f.startswith(venv) for f in files), files
+    out = _run([python, "-m", "mjxgrasp.analysis.seed_subsets", "--help"], work, _env()).stdout
+    assert "--sizes" in out, out
+
+
 def test_scripted_baseline_runs_outside_the_checkout(installed):
     python, _, work = installed
     with open(ROOT / "mjxgrasp" / "data" / "test_suite.csv", newline="") as f:

@@ -6,7 +6,7 @@ each protocol it runs eval.py's start states (the reset with eval.py's key) and 
 success over the cases the reset leaves standing, how many cases are still knocked over after the
 last try, how many stood only on a retry, and how many standing ones end at the first step (a
 finger closed to its limit in the reset: the 3-rad rule ends the episode whatever the policy
-does; analysis/episode_ends.py reads the joints). The protocols:
+does; mjxgrasp.analysis.episode_ends reads the joints). The protocols:
 
 - before: the grip squeezes 0.2 rad past the contact, a knocked-over case is retried 3 times along
   the same straight approach (the same physics: it falls every time);

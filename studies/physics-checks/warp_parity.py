@@ -13,10 +13,18 @@ Two checks, printed one line each (issue 14's parity):
    end of the zero-action episodes on the suite's cuboids that both back-ends hold.
 
 Usage:
-    .venv/bin/python analysis/warp_parity.py                         # suite, c + warp + mjx
-    .venv/bin/python analysis/warp_parity.py --cases FILE --backends c warp --out DIR
+    .venv/bin/python studies/physics-checks/warp_parity.py          # suite, c + warp + mjx
+    .venv/bin/python studies/physics-checks/warp_parity.py --cases FILE --backends c warp --out DIR
 
-`--out DIR` keeps each back-end's cases table (DIR/BACKEND/cases.csv, eval.py's format).
+`--out DIR` keeps each back-end's cases table (DIR/BACKEND/cases.csv, eval.py's format). The
+record (docs/physics.md, "Parity with the C back-end"), its output in
+studies/physics-checks/warp-parity:
+
+    .venv/bin/python studies/physics-checks/warp_parity.py \\
+        --out studies/physics-checks/warp-parity/suite
+    .venv/bin/python studies/physics-checks/warp_parity.py \\
+        --cases studies/physics-checks/warp-parity/cases-seed1414.csv --backends c warp \\
+        --cuboids 0 --out studies/physics-checks/warp-parity/seed1414
 """
 
 from __future__ import annotations

@@ -4,13 +4,15 @@ For each framework of an eval.py output: the (seed, case) trials it holds and th
 drops ("won") and the reverse ("lost"), and the success per wrist-error case letter beside the
 zero action's (a study report's "Where the goal is missed"). Usage:
 
-    .venv/bin/python analysis/versus_scripted.py RESULTS/eval-suite BASELINES/scripted-suite
+    .venv/bin/python -m mjxgrasp.analysis.versus_scripted TRAINED_EVAL SCRIPTED_EVAL
+    .venv/bin/python -m mjxgrasp.analysis.versus_scripted studies/squeezed-40/eval-suite \\
+        studies/squeezed-40/baselines/scripted-suite
 """
 
 from __future__ import annotations
 
+import argparse
 import csv
-import sys
 
 import numpy as np
 
@@ -22,11 +24,14 @@ def _true(value: str) -> bool:
     return value in ("1", "1.0", "True", "true")
 
 
-def main(trained_dir: str, scripted_dir: str) -> None:
+def compare(trained_dir: str, scripted_dir: str) -> list[str]:
+    """One line per framework of the eval.py folder `trained_dir`: its trials won and lost
+    against the zero action's evaluation `scripted_dir` of the same cases, and held % per case."""
     with report.open_cases(report.cases_file(scripted_dir)) as handle:
         zero = {int(r["case_index"]): _true(r["sustained_holding"]) for r in csv.DictReader(handle)}
     with report.open_cases(report.cases_file(trained_dir)) as handle:
         rows = list(csv.DictReader(handle))
+    lines = []
     for framework in dict.fromkeys(r["framework"] for r in rows):
         own = [r for r in rows if r["framework"] == framework]
         held = np.array([_true(r["sustained_holding"]) for r in own])
@@ -37,11 +42,27 @@ def main(trained_dir: str, scripted_dir: str) -> None:
             for c in CASE_LETTERS
             if (letter == c).any()
         )
-        print(
+        lines.append(
             f"{framework}: won {int((held & ~base).sum())}, lost {int((~held & base).sum())} of "
             f"{len(own)} trials; held % by case (trained/zero action): {per_letter}"
         )
+    return lines
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        prog="python -m mjxgrasp.analysis.versus_scripted", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument("trained", help="eval.py output folder of the trained models")
+    parser.add_argument("scripted", help="eval.py output folder of the zero action (scripted)")
+    args = parser.parse_args(argv)
+    try:
+        lines = compare(args.trained, args.scripted)
+    except (FileNotFoundError, ValueError) as error:
+        parser.error(str(error))
+    for line in lines:
+        print(line)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2])
+    main()

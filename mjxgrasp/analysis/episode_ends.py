@@ -5,17 +5,21 @@ more than 10 cm or a proximal joint is past 3 rad, after the lift or during the 
 object is down. Two kinds of case are lost before any action can matter: the reset knocks the
 object over on every try (`reset_unstable`), or a finger closes to its limit in the reset (a
 proximal joint past 3 rad before the first step, so the first step ends the episode whatever the
-policy does). This script re-runs eval.py's reset on each evaluation's cases (eval.py's key; the
+policy does). It re-runs eval.py's reset on each evaluation's cases (eval.py's key; the
 reset does not depend on the policy) to find both kinds, checks them against the evaluation's own
 `reset_unstable` and episode lengths, and prints per framework and object type: % held, % held of
 the cases that start, and the % of trials lost at each stage (cases.csv's `episode_length` is the
 step the episode ended at). With `--causes ACTORS --framework F --seeds ...` it re-runs those
 models of an export on the first folder's cases (eval.py's keys: the same episodes, checked by their
 lengths) and says which rule ended each early end in refinement: the object moved, a finger past
-its limit, or both. Usage:
+its limit, or both. The reset is re-run under the env of `--config` (the study config the
+evaluations' reset ran under; default: the defaults): an evaluation whose reset differs is
+refused. Usage:
 
-    .venv/bin/python analysis/episode_ends.py EVAL_FOLDER [EVAL_FOLDER ...]
-    .venv/bin/python analysis/episode_ends.py EVAL_FOLDER --causes ACTORS --framework F --seeds 0 1
+    .venv/bin/python -m mjxgrasp.analysis.episode_ends EVAL_FOLDER [EVAL_FOLDER ...] \\
+        [--config configs/squeezed-reset.toml]
+    .venv/bin/python -m mjxgrasp.analysis.episode_ends EVAL_FOLDER --causes ACTORS --framework F \\
+        --seeds 0 1
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import numpy as np
 from mjxgrasp.env import cases as case_lib
 from mjxgrasp.env.config import EnvConfig
 from mjxgrasp.evaluate import export, report, runner
+from mjxgrasp.train.config import load_config_file
 
 STAGES = ("knocked over", "finger at its limit", "refine", "lift", "hold")
 
@@ -82,8 +87,8 @@ def check(table: dict[str, np.ndarray], stage: np.ndarray, classes, row: np.ndar
 
 
 def stage_report(folder: str, config: EnvConfig | None = None) -> list[str]:
-    """The report of one evaluation, its reset re-run under `config` (default: EnvConfig(),
-    the test protocol of the 40-seed study; `check` refuses a reset that is not the evaluation's)."""
+    """The report of one evaluation, its reset re-run under `config` (default: EnvConfig();
+    `check` refuses a reset that is not the evaluation's)."""
     config = config or EnvConfig()
     table = report.read_cases_csv(report.cases_file(folder))
     index, cases = suite_cases(table)
@@ -171,12 +176,21 @@ def refine_end_causes(folder: str, actors_dir: str, framework: str, seeds: list[
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m mjxgrasp.analysis.episode_ends", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("folders", nargs="+", help="eval.py output folders (cases.csv[.gz])")
     parser.add_argument("--causes", metavar="ACTORS", help="an export folder of the models")
     parser.add_argument("--framework", default="epsdelta-full")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        help="a study config (TOML) whose env's reset the evaluations ran, e.g. "
+        "configs/squeezed-reset.toml; default: the defaults (not used with --causes)",
+    )
     args = parser.parse_args(argv)
+    config = load_config_file(args.config).env if args.config else None
     if args.causes:
         try:
             lines = refine_end_causes(args.folders[0], args.causes, args.framework, args.seeds)
@@ -186,7 +200,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     for folder in args.folders:
         try:
-            lines = stage_report(folder)
+            lines = stage_report(folder, config)
         except (FileNotFoundError, ValueError) as error:
             parser.error(str(error))
         print("\n".join(lines), flush=True)

@@ -6,9 +6,11 @@ held, lifted, and knocked over in the reset, beside the zero-error cases alone (
 --all-types also the cuboids and cylinders held). A variant is a
 name and `field=value` overrides of `SceneConfig` (scene.*) or `EnvConfig` (env.*). Usage:
 
-    .venv/bin/python analysis/sphere_physics.py [--cases FILE] [--variant NAME:k=v,k=v ...]
+    .venv/bin/python studies/physics-checks/sphere_physics.py [--cases FILE] [--variant NAME:k=v,k=v ...]
 
-Without --variant the built-in list below runs (docs/RESULTS.md, "Spheres and the no-slip solver").
+Without --variant the built-in list below runs (docs/RESULTS.md, "Spheres and the no-slip solver";
+the output of `--all-types` on the project's suite and on the thesis's cases is in
+studies/physics-checks/sphere-physics).
 """
 
 from __future__ import annotations

@@ -1,11 +1,12 @@
 """The diagnostics behind docs/physics.md's parity section (C against MJX-Warp).
 
-.venv/bin/python analysis/warp_diagnose.py one-step
+.venv/bin/python studies/physics-checks/warp_diagnose.py one-step
     a tilted cylinder spinning on its rim, one mj_forward: the object's accelerations from
     MuJoCo C and MJX-Warp with the MJCF's default object, with a case's mass and inertia
     written into the model field by field (the C back-end's way), and after mj_setConst
     (MuJoCo's own constants: the reference)
-.venv/bin/python analysis/warp_diagnose.py resets [--cases 93 142 ...] [--scene "noslip_iterations=0"]
+.venv/bin/python studies/physics-checks/warp_diagnose.py resets [--cases 93 142 ...] \\
+        [--scene "noslip_iterations=0"]
     one reset try (the env's approach, close and settle) of suite cases on c and warp: how
     far each object moved and turned (a reset fails past 7.5 cm or 80 deg)
 """
@@ -32,7 +33,7 @@ from mjxgrasp.scene.objects import ObjectParams
 
 # the suite's cases whose resets stood on C and fell on Warp before the fix (93 ... 237), those
 # that fell on both (103 ... 236), and some that stood on both (90 ... 150); from the two
-# back-ends' cases tables of `analysis/warp_parity.py --out`
+# back-ends' cases tables of `warp_parity.py --out` (studies/physics-checks/warp-parity)
 DEFAULT_CASES = (93, 142, 157, 183, 237, 103, 119, 159, 166, 213, 223, 236, 90, 95, 140, 150)
 
 

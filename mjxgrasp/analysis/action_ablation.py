@@ -5,7 +5,7 @@ start states as eval.py, with the policy's action kept or zeroed per part (wrist
 per stage (refine / lift and hold). The full policy reproduces eval.py's success; "zero" is the
 scripted baseline. Usage:
 
-    .venv/bin/python analysis/action_ablation.py results/study-40/eval-suite/actors \
+    .venv/bin/python -m mjxgrasp.analysis.action_ablation studies/squeezed-40/actors \\
         [--frameworks epsdelta-full,eps-full|all] [--variants policy,fingers,...] [--cases FILE]
 """
 
@@ -37,13 +37,15 @@ VARIANTS = {
 }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("actors")
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        prog="python -m mjxgrasp.analysis.action_ablation", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument("actors", help="the exported models (eval.py --export, --actors)")
     parser.add_argument("--frameworks", default="epsdelta-full", help="names, or all")
     parser.add_argument("--variants", default=",".join(VARIANTS), help=", ".join(VARIANTS))
     parser.add_argument("--cases", default=DEFAULT_CASES)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     variants = args.variants.split(",")
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:

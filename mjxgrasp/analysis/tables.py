@@ -6,10 +6,10 @@ replaced by tables built from the evaluations under RESULTS (`eval-suite/`, `eva
 (default: `baselines` beside RESULTS); no figure is typed by hand. The squeezed-reset study's
 tables (studies/squeezed-40/README.md):
 
-    .venv/bin/python analysis/results_tables.py results/study-40 studies/squeezed-40/README.md \
-        --baselines results/study-40/baselines --block summary --headline
-    .venv/bin/python analysis/results_tables.py results/study-40 studies/squeezed-40/README.md \
-        --baselines results/study-40/baselines --block study-40 --per-case
+    .venv/bin/python -m mjxgrasp.analysis.tables studies/squeezed-40 studies/squeezed-40/README.md \\
+        --baselines studies/squeezed-40/baselines --block summary --headline
+    .venv/bin/python -m mjxgrasp.analysis.tables studies/squeezed-40 studies/squeezed-40/README.md \\
+        --baselines studies/squeezed-40/baselines --block study-40 --per-case
 
 `--headline` writes the short form (success per object on the project's suite, then all objects
 on every evaluated suite side by side); the default, each suite's success, goal and ordering
@@ -322,8 +322,10 @@ def _standing(folder: str, framework: str) -> str:
     return " / ".join(out)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        prog="python -m mjxgrasp.analysis.tables", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("results", help="folder with eval-suite/, eval-paper/, eval-fresh/")
     parser.add_argument("document", help="the study's report, with the marker block")
     parser.add_argument("--headline", action="store_true", help="the short form of the tables")
@@ -334,7 +336,7 @@ def main() -> None:
         action="store_true",
         help="also the standing cuboids and cylinders and success per error case and type",
     )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     base = args.baselines or os.path.join(
         os.path.dirname(os.path.normpath(args.results)), "baselines"
     )

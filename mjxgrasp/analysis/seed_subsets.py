@@ -7,7 +7,7 @@ one-sided p (paired over seeds and over trials, as summary.json) beside how many
 find the same sign and how many find it significant (p < 0.01). Reads the same rows as
 summary.json, so its all-seed figures are the summary's.
 
-    .venv/bin/python analysis/seed_subsets.py results/study-40/eval-suite [--sizes 4 8]
+    .venv/bin/python -m mjxgrasp.analysis.seed_subsets studies/squeezed-40/eval-suite [--sizes 4 8]
 """
 
 from __future__ import annotations
@@ -53,7 +53,9 @@ def subsets_report(table: dict[str, np.ndarray], sizes: list[int]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m mjxgrasp.analysis.seed_subsets", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("folder", help="eval.py output folder (cases.csv or cases.csv.gz)")
     parser.add_argument("--sizes", type=int, nargs="+", default=[4, 8])
     args = parser.parse_args(argv)

@@ -6,7 +6,8 @@ the object height, each finger's squeeze (position command minus joint angle, ra
 position controller holds) and each touching link's normal and tangential force and contact
 position in the hand frame. Usage:
 
-    .venv/bin/python analysis/sphere_trace.py [--cases FILE] [--count N] [--variant NAME:k=v,...]
+    .venv/bin/python studies/physics-checks/sphere_trace.py [--cases FILE] [--count N] \\
+        [--variant NAME:k=v,...]
 """
 
 from __future__ import annotations
