@@ -9,6 +9,7 @@ recorded fingerprint) and that the loader before versioning gave (the fingerprin
 computed with that loader).
 """
 
+import dataclasses
 import json
 import os
 
@@ -47,7 +48,7 @@ EXPECTED = {
 # actors folders written since configs were versioned (their study_config has a config_version):
 # each file must rebuild the fingerprint it records
 VERSIONED = ("study-40/eval-suite",)
-SQUEEZED = os.path.join(ROOT, "studies", "squeezed-40", "config.toml")
+SQUEEZED = os.path.join(ROOT, "configs", "squeezed-reset.toml")
 
 
 def _saved(entry: dict) -> dict | None:
@@ -174,11 +175,11 @@ def test_every_config_file_loads(name):
     assert isinstance(load_config_file(os.path.join(ROOT, "configs", name)), StudyConfig)
 
 
-def test_the_squeezed_study_config_trains_what_its_models_were_trained_with():
-    """studies/squeezed-40/config.toml gives the settings every one of the study's 280 saved
-    configs holds (all but the framework and seed range of its part), with its chunking."""
-    config = load_config_file(SQUEEZED)
-    assert (config.chunk_iters, config.checkpoint_every) == (4, 2)
+def test_the_squeezed_reset_config_trains_what_the_squeezed_models_were_trained_with():
+    """configs/squeezed-reset.toml, with the squeezed study's chunking (4 iterations a chunk, a
+    checkpoint every 2), gives the settings every one of that study's 280 saved configs holds
+    (all but the framework and seed range of its part)."""
+    config = dataclasses.replace(load_config_file(SQUEEZED), chunk_iters=4, checkpoint_every=2)
 
     def settings(c: StudyConfig) -> dict:
         plain = c.fingerprinted()
