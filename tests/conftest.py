@@ -18,3 +18,23 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     flags = os.environ.get("XLA_FLAGS", "")
     os.environ["XLA_FLAGS"] = f"{flags} --xla_backend_optimization_level=0".strip()
+
+# The longest files first (their durations on 2 cores: docs/benchmarks.md, "Test suite"). With
+# `-n 2 --dist loadfile` a worker takes the next file whenever it is free, so a long file that
+# starts last keeps one worker busy while the other idles; started first, the short ones fill in.
+_LONGEST_FIRST = (
+    "test_physics_mjx.py",
+    "test_brax.py",
+    "test_eval.py",
+    "test_study.py",
+    "test_env_warp.py",
+    "test_physics_mjx_single.py",
+    "test_env_mjx.py",
+    "test_cluster.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Run the files of _LONGEST_FIRST first, in that order; the rest keep theirs."""
+    rank = {name: index for index, name in enumerate(_LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))

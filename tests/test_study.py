@@ -680,7 +680,8 @@ def test_finished_parts_are_collected_into_the_results_folder(tmp_path, capsys):
         "seed_001.csv.gz",
     ]
     for board in ("epsdelta-none", "epsdelta-none.seeds-001-001"):
-        assert os.listdir(training / "tensorboard" / board)
+        (events,) = os.listdir(training / "tensorboard" / board)  # not the run's scalars.csv
+        assert events.startswith("events.out.tfevents.")
     # collecting a range again replaces it, beside the other
     parts.collect(str(later_run), str(results))
     assert parts.collected_seeds(str(results)) == {"epsdelta-none": [0, 1]}

@@ -11,7 +11,7 @@ it; what `collect` keeps is what the study's evaluation and report need, small e
 
     RESULTS/actors/<framework>.npz                      the actors in float16 (evaluate.pack; eval.py --actors)
     RESULTS/training/logs/<framework>/seed_NNN.csv.gz   episode logs (evaluate.plots.training_curves)
-    RESULTS/training/tensorboard/<part>/                the run's TensorBoard scalars
+    RESULTS/training/tensorboard/<part>/                the run's TensorBoard event file
     RESULTS/training/runs/<part>.json                   the run's config.json and iterations done
 
 where <part> is the framework for a run from seed 0, <framework>.seeds-SSS-EEE for a later range.
@@ -43,6 +43,7 @@ from mjxgrasp.train.config import (
     load_run_config,
 )
 from mjxgrasp.train.frameworks import parse_frameworks
+from mjxgrasp.train.logs import SCALARS_FILE
 from mjxgrasp.train.study import CHECKPOINT
 
 ACTORS = "actors"
@@ -176,7 +177,9 @@ def collect(run_dir: str, results_dir: str) -> dict[str, Any]:
         if os.path.isdir(board):
             target = os.path.join(training, "tensorboard", name)
             shutil.rmtree(target, ignore_errors=True)
-            shutil.copytree(board, target)
+            # the event file only: the run's scalars.csv holds the same figures (the record
+            # a resume cuts back to), which a finished part no longer needs
+            shutil.copytree(board, target, ignore=shutil.ignore_patterns(SCALARS_FILE))
             files.append(target)
         record = {**saved, "iterations_done": done, "source_run": os.path.abspath(run_dir)}
         target = os.path.join(training, "runs", f"{name}.json")

@@ -110,9 +110,11 @@ eval_pilot() {
       fi
       parts_done+=("$out")
     done
-    $PY -m mjxgrasp.evaluate.merge "$HERE/pilot/eval-$suite" "${parts_done[@]}" --force
+    $PY -m mjxgrasp.evaluate.merge "$HERE/pilot/eval-$suite" "${parts_done[@]}" --force --no-plots
     xz -9e -f "$HERE/pilot/eval-$suite/cases.csv"
   done
+  $PY -m mjxgrasp.train.parts curves "$STUDY" "$HERE/pilot/training_curves.png"
+  $PY $HERE/pilot.py --pilot "$HERE/pilot" --baselines "$HERE/baselines" --report "$HERE/README.md"
 }
 
 case "${1:-}" in
