@@ -104,8 +104,9 @@ def test_float16_pack_is_smaller_and_acts_within_the_tolerance(export, tmp_path)
                 for layer in [*half[framework][1]["trunk"], half[framework][1]["head"]]
             ]
             obs = rng.random((64, layers[0][0].shape[0])).astype(np.float32)
-            change = np.abs(pack._actions(layers, obs) - pack._actions(stored, obs)).max()
-            assert change <= header["max_action_change"] * 1.5 + 1e-6
+            meta = header["models"][m]
+            acts = [NumpyActor(x[:-1], x[-1], meta).act(obs) for x in (layers, stored)]
+            assert np.abs(acts[0] - acts[1]).max() <= header["max_action_change"] * 1.5 + 1e-6
 
 
 def test_a_policy_float16_would_change_is_refused(tmp_path):
@@ -196,7 +197,10 @@ def test_a_study_collected_in_seed_ranges_adds_to_one_file(export, tmp_path):
         pack.add_models(out, "epsdelta-full", models, dtype="float32")
     with pytest.raises(ValueError, match="unknown framework 'mystery'"):
         pack.add_models(out, "mystery", models)
-    _equal(
-        {"epsdelta-full": load_exported_actors(out)["epsdelta-full"]},
-        {"epsdelta-full": pack.load_packed(out)["epsdelta-full"]},
-    )
+    # what eval.py --actors reads back: the exported models rounded to float16, nothing else
+    seeds, params = load_exported_actors(out)["epsdelta-full"]
+    np.testing.assert_array_equal(seeds, [2, 5, 9])
+    original = load_exported_actors(export)["epsdelta-full"][1]
+    for x, y in zip(jax.tree.leaves(original), jax.tree.leaves(params), strict=True):
+        rounded = np.asarray(x).astype(np.float16).astype(np.float32)
+        np.testing.assert_array_equal(np.asarray(y), rounded)

@@ -519,21 +519,22 @@ def load_exported_actors(actors_dir: str | os.PathLike) -> dict[str, tuple[np.nd
                 f"{actors_dir} holds packed <framework>.npz files and per-model folders "
                 f"{mixed}; keep the two layouts in separate folders"
             )
-        loaded = pack.load_packed(actors_dir)
+        found = pack.packed_models(actors_dir)
     else:
-        loaded = {}
-        for framework, models in exported_models(actors_dir).items():
-            stacked = [
-                {
-                    "w": jnp.asarray(np.stack([layers[i][0] for layers, _ in models])),
-                    "b": jnp.asarray(np.stack([layers[i][1] for layers, _ in models])),
-                }
-                for i in range(len(models[0][0]))
-            ]
-            seeds = np.array([meta["seed"] for _, meta in models])
-            loaded[framework] = (seeds, {"trunk": stacked[:-1], "head": stacked[-1]})
-    for framework, (seeds, params) in loaded.items():
+        found = exported_models(actors_dir)
+    loaded = {}
+    for framework, models in found.items():
+        stacked = [
+            {
+                "w": jnp.asarray(np.stack([layers[i][0] for layers, _ in models])),
+                "b": jnp.asarray(np.stack([layers[i][1] for layers, _ in models])),
+            }
+            for i in range(len(models[0][0]))
+        ]
+        seeds = np.array([meta["seed"] for _, meta in models])
+        params = {"trunk": stacked[:-1], "head": stacked[-1]}
         _check_actor_params(framework, seeds, params)
+        loaded[framework] = (seeds, params)
     return loaded
 
 

@@ -29,10 +29,8 @@ import json
 import os
 import re
 
-import jax.numpy as jnp
 import numpy as np
 
-from mjxgrasp.agent.networks import Params
 from mjxgrasp.evaluate import numpy_actor
 from mjxgrasp.train.frameworks import FRAMEWORKS
 
@@ -59,21 +57,20 @@ def packed_frameworks(folder: str | os.PathLike) -> list[str]:
     return [f for f in FRAMEWORKS if f in names]
 
 
-def _actions(layers: list[tuple[np.ndarray, np.ndarray]], obs: np.ndarray) -> np.ndarray:
-    """tanh(mean) of one model in float32 numpy (as numpy_actor.NumpyActor.act)."""
-    h = obs
-    for w, b in layers[:-1]:
-        h = np.maximum(h @ w.astype(np.float32) + b.astype(np.float32), np.float32(0.0))
-    out = h @ layers[-1][0].astype(np.float32) + layers[-1][1].astype(np.float32)
-    return np.tanh(out[..., : out.shape[-1] // 2])
-
-
-def action_change(layers: list[tuple], stored: list[tuple], seed: int = 0) -> float:
-    """Largest |tanh(mean)| change between a model and its stored copy, on CHECK_OBSERVATIONS
-    uniform observations in [0, 1]^obs (numpy generator `seed`)."""
+def action_change(layers: list[tuple], stored: list[tuple], meta: dict, seed: int = 0) -> float:
+    """Largest |tanh(mean)| change between a model and its stored copy (numpy_actor.NumpyActor's
+    action), on CHECK_OBSERVATIONS uniform observations in [0, 1]^obs (numpy generator `seed`)."""
     obs = np.random.default_rng(seed).random((CHECK_OBSERVATIONS, layers[0][0].shape[0]))
     obs = obs.astype(np.float32)
-    return float(np.abs(_actions(layers, obs) - _actions(stored, obs)).max())
+    actions = [
+        numpy_actor.NumpyActor(
+            [(w.astype(np.float32), b.astype(np.float32)) for w, b in model[:-1]],
+            tuple(x.astype(np.float32) for x in model[-1]),
+            meta,
+        ).act(obs)
+        for model in (layers, stored)
+    ]
+    return float(np.abs(actions[0] - actions[1]).max())
 
 
 def pack_actors(
@@ -152,7 +149,7 @@ def add_models(
             raise ValueError(f"a model of {meta.get('framework')!r} given for {path}")
         with np.errstate(over="ignore", invalid="ignore"):  # measured just below
             stored = [(w.astype(dtype), b.astype(dtype)) for w, b in layers]
-            change = action_change(layers, stored) if dtype != "float32" else 0.0
+            change = action_change(layers, stored, meta) if dtype != "float32" else 0.0
         if not change <= tolerance:  # NaN too: a weight dtype cannot hold
             raise ValueError(
                 f"{framework} seed {meta['seed']}: stored as {dtype}, its action moves "
@@ -257,21 +254,13 @@ def _read(path: str | os.PathLike) -> tuple[dict, list[list[tuple]]]:
     return meta, models
 
 
-def load_packed(folder: str | os.PathLike) -> dict[str, tuple[np.ndarray, Params]]:
-    """A packed folder as `export.load_exported_actors` gives an export: framework -> (seeds,
-    actor params stacked in seed order, float32 jnp arrays)."""
+def packed_models(folder: str | os.PathLike) -> dict[str, list[tuple[list[tuple], dict]]]:
+    """A packed folder read and checked as `export.exported_models` reads an export:
+    framework -> [([(w, b), ...] in float32, meta), ...] in seed order."""
     out = {}
     for framework in packed_frameworks(folder):
         metas, models = read_packed(os.path.join(os.fspath(folder), f"{framework}.npz"))
-        stacked = [
-            {
-                "w": jnp.asarray(np.stack([layers[i][0] for layers in models])),
-                "b": jnp.asarray(np.stack([layers[i][1] for layers in models])),
-            }
-            for i in range(len(models[0]))
-        ]
-        seeds = np.array([m["seed"] for m in metas], np.int64)
-        out[framework] = (seeds, {"trunk": stacked[:-1], "head": stacked[-1]})
+        out[framework] = list(zip(models, metas, strict=True))
     return out
 
 
