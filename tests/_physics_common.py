@@ -30,11 +30,17 @@ def backed_off(goal: jax.Array, distance: float) -> jax.Array:
 
 
 def grasp_outcomes(
-    backend: str, seed: int = 1, opened: bool = True, config=None, env_config=SQUEEZED
+    backend: str,
+    seed: int = 1,
+    opened: bool = True,
+    config=None,
+    env_config=SQUEEZED,
+    types: np.ndarray | None = None,
 ) -> dict:
-    """Closed (and, if `opened`, open-finger) scripted grasps of 30 random objects: the grasp
-    script of `env_config` (close until contact, then the zero action's lift and hold)."""
-    ph = make_physics(config, B, backend)
+    """Closed (and, if `opened`, open-finger) scripted grasps of random objects (30, a third per
+    type, unless `types` gives each slot's type): the grasp script of `env_config` (close until
+    contact, then the zero action's lift and hold)."""
+    ph = make_physics(config, B if types is None else len(types), backend, types)
     obj = sample_objects(jax.random.PRNGKey(seed), ph.types)
     goal = object_ground_truth(ph, obj)
     run = jax.jit(lambda o, g, c: scripted_grasp(ph, o, g, env_config, close=c))
