@@ -5,7 +5,7 @@ start states as eval.py, with the policy's action kept or zeroed per part (wrist
 per stage (refine / lift and hold). The full policy reproduces eval.py's success; "zero" is the
 scripted baseline. Usage:
 
-    .venv/bin/python -m mjxgrasp.analysis.action_ablation studies/squeezed-40/actors \\
+    .venv/bin/python -m mjxgrasp.analysis.action_ablation studies/thesis-reset/study/actors \\
         [--frameworks epsdelta-full,eps-full|all] [--variants policy,fingers,...] [--cases FILE]
 """
 

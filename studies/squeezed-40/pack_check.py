@@ -2,6 +2,7 @@
 the same cases (e.g. the float32 per-model files and the packed float16 ones), trial by trial.
 
     git checkout b67e8d7 -- results/study-40/eval-suite/actors   # the float32 files
+    git checkout f384e52 -- studies/squeezed-40/actors                # the float16 ones
     for a in results/study-40/eval-suite/actors studies/squeezed-40/actors; do
         .venv/bin/python eval.py --actors $a --frameworks epsdelta-none \
             --cases mjxgrasp/data/test_suite.csv --no-plots --no-progress \
