@@ -2,10 +2,11 @@
 
 MJX compiles one sub-program per object type, and each takes minutes on this CPU, so these
 tests grip one type: 10 spheres, the type whose outcomes are closest to the edge (about half
-held) and the only one with a mount, so the two back-ends must agree contact by contact. The
-cuboid is gripped on MJX by tests/test_env_mjx.py and moved by tests/test_physics_mjx_single.py;
-every type is gripped on C (tests/test_physics_c.py) and warp (tests/test_env_warp.py). Closed
-fingers only: the open-finger case is a C test. Marked slow; they still run in CI.
+held) and the only one with a mount, so agreement on each object's outcome is the sharpest
+check. The cuboid is gripped on MJX by tests/test_env_mjx.py and moved by
+tests/test_physics_mjx_single.py; every type is gripped on C (tests/test_physics_c.py) and warp
+(tests/test_env_warp.py). Closed fingers only: the open-finger case is a C test. Marked slow;
+they still run in CI.
 """
 
 from __future__ import annotations
