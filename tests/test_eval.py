@@ -442,14 +442,39 @@ def test_frameworks_evaluated_apart_merge_into_the_joint_evaluation(
     evaluated, trained_run, small_suite, tmp_path, capsys
 ):
     """Each framework evaluated on its own, then merged, gives the joint evaluation's cases.csv
-    byte for byte and its summary (rates and the t-test across the two); parts that did not test
-    the same thing are refused."""
-    parts = []
-    for framework in ("epsdelta-none", "epsdelta-full"):
-        out = str(tmp_path / framework)
+    byte for byte and its summary (rates and the t-test across the two); a framework's seeds
+    evaluated apart (given last seed first) merge into its rows, the returns to float32
+    rounding; parts that did not test the same thing are refused."""
+    parts = {}
+    for framework, seeds in (
+        ("epsdelta-none", None),
+        ("epsdelta-full", None),
+        ("epsdelta-full", "1"),
+        ("epsdelta-full", "0"),
+    ):
+        out = str(tmp_path / f"{framework}-{seeds or 'all'}")
         argv = ["--run", trained_run, "--frameworks", framework, "--cases", small_suite]
+        argv += [] if seeds is None else ["--model-seeds", seeds]
         assert cli.main([*argv, "--out", out, "--physics", "c", "--no-plots"]) == 0
-        parts.append(out)
+        parts[framework, seeds] = out
+    split = [parts["epsdelta-none", None], parts["epsdelta-full", "1"], parts["epsdelta-full", "0"]]
+    parts = [parts["epsdelta-none", None], parts["epsdelta-full", None]]
+    by_seed = str(tmp_path / "by-seed")
+    assert merge.main([by_seed, *split]) == 0
+    joint_table = report.read_cases_csv(os.path.join(evaluated, "cases.csv"))
+    seed_table = report.read_cases_csv(os.path.join(by_seed, "cases.csv"))
+    for column in runner.TABLE_COLUMNS:
+        if column == "episode_return":  # a vmap of one model or two sums them apart
+            np.testing.assert_allclose(seed_table[column], joint_table[column], rtol=1e-6)
+        else:
+            np.testing.assert_array_equal(seed_table[column], joint_table[column], column)
+    with open(os.path.join(by_seed, "summary.json")) as handle:
+        seed_meta = json.load(handle)["meta"]
+    assert [p["seeds"] for p in seed_meta["parts"]] == [
+        {"epsdelta-none": [0, 1]},
+        {"epsdelta-full": [1]},
+        {"epsdelta-full": [0]},
+    ]
     with open(os.path.join(parts[0], "cases.csv"), "rb") as source:  # a part may be gzipped
         with gzip.open(os.path.join(parts[0], "cases.csv.gz"), "wb") as target:
             target.write(source.read())
@@ -476,7 +501,9 @@ def test_frameworks_evaluated_apart_merge_into_the_joint_evaluation(
     capsys.readouterr()
     # a framework twice; other cases; another policy; not an evaluation at all
     assert merge.main([str(tmp_path / "twice"), parts[1], parts[1]]) == 2
-    assert "epsdelta-full is in both" in capsys.readouterr().err
+    assert "epsdelta-full seed 0 is in both" in capsys.readouterr().err
+    assert merge.main([str(tmp_path / "twice"), parts[1], split[1]]) == 2
+    assert "epsdelta-full seed 1 is in both" in capsys.readouterr().err
     table = report.read_cases_csv(os.path.join(parts[1], "cases.csv"))
     table["framework"][:] = "eps-full"
     table["mass"] = table["mass"] * 1.5

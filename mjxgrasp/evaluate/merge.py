@@ -7,8 +7,13 @@ merge. A framework's models are evaluated as one jitted group whatever else is i
 ACTORS` of every framework writes, in its order (frameworks sorted by name), and the summary's
 rates and t-tests across frameworks are those of that one evaluation.
 
+A framework's seeds may be split over several parts too (`eval.py --model-seeds`): a model's
+episodes depend on its seed and the cases only (`runner.model_key`). Its rows are those of one
+evaluation, except that XLA may sum the returns in another order for a vmap of another width
+(float32 rounding: tests/test_eval.py).
+
 The parts must agree on what was tested: the same cases (source and every case column), the
-same policy and env config (its fingerprint), and no framework in two parts. A part's
+same policy and env config (its fingerprint), and no model (framework and seed) in two parts. A part's
 cases.csv may be gzipped (cases.csv.gz).
 """
 
@@ -62,8 +67,8 @@ def merge_tables(
                     f"{first_meta.get(key)!r}): they did not test the same thing"
                 )
     reference = report.case_columns(first_table)
-    owner: dict[str, str] = {}
-    rows: dict[str, dict[str, np.ndarray]] = {}
+    owner: dict[tuple[str, int], str] = {}
+    rows: dict[str, list[dict[str, np.ndarray]]] = {}
     for folder, _, table in parts:
         mine = report.case_columns(table)
         for column, values in reference.items():
@@ -72,14 +77,21 @@ def merge_tables(
                     f"{folder} and {first_folder} hold different cases (column {column})"
                 )
         for framework in dict.fromkeys(table["framework"].tolist()):
-            if framework in owner:
-                raise ValueError(
-                    f"framework {framework} is in both {owner[framework]} and {folder}"
-                )
-            owner[framework] = folder
             sel = table["framework"] == framework
-            rows[framework] = {c: v[sel] for c, v in table.items()}
-    merged = {c: np.concatenate([rows[f][c] for f in sorted(rows)]) for c in runner.TABLE_COLUMNS}
+            for seed in np.unique(table["seed"][sel]).tolist():
+                if (framework, seed) in owner:
+                    raise ValueError(
+                        f"framework {framework} seed {seed} is in both "
+                        f"{owner[framework, seed]} and {folder}"
+                    )
+                owner[framework, seed] = folder
+            rows.setdefault(framework, []).append({c: v[sel] for c, v in table.items()})
+    by_framework = []
+    for framework in sorted(rows):
+        joined = {c: np.concatenate([r[c] for r in rows[framework]]) for c in runner.TABLE_COLUMNS}
+        order = np.lexsort((joined["case_index"], joined["seed"]))  # as one eval.py's rows
+        by_framework.append({c: v[order] for c, v in joined.items()})
+    merged = {c: np.concatenate([r[c] for r in by_framework]) for c in runner.TABLE_COLUMNS}
     meta = {
         k: v
         for k, v in first_meta.items()
@@ -88,10 +100,14 @@ def merge_tables(
     for key in SUMMED:
         if all(key in m for _, m, _ in parts):
             meta[key] = round(sum(m[key] for _, m, _ in parts), 1)
+    held: dict[str, dict[str, list[int]]] = {folder: {} for folder, _, _ in parts}
+    for (framework, seed), folder in sorted(owner.items()):
+        held[folder].setdefault(framework, []).append(seed)
     meta["parts"] = [
         {
             "folder": folder,
-            "frameworks": sorted(f for f, o in owner.items() if o == folder),
+            "frameworks": sorted(held[folder]),
+            "seeds": held[folder],
             **{k: m[k] for k in PER_PART if k in m},
         }
         for folder, m, _ in parts
@@ -122,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m mjxgrasp.evaluate.merge",
         allow_abbrev=False,
-        description="Merge eval.py outputs of disjoint frameworks on the same cases into one.",
+        description="Merge eval.py outputs of disjoint models on the same cases into one.",
     )
     parser.add_argument("out", help="output folder")
     parser.add_argument("parts", nargs="+", help="eval.py output folders")

@@ -1,13 +1,25 @@
 #!/usr/bin/env bash
 # The thesis-reset study (docs/env.md, "The reset"), run from the repository root:
-#   studies/thesis-reset/run.sh baselines    zero action and random policy on the three suites
+#   studies/thesis-reset/run.sh baselines [SUITE ...]
+#                                            zero action and random policy on the three suites
+#                                            (or those named: suite, paper, fresh, unseen-SEED)
 #   studies/thesis-reset/run.sh tables       the baselines' table (studies/thesis-reset/baselines/)
 #   studies/thesis-reset/run.sh close-time   the close's time-out, measured on training draws
 #   studies/thesis-reset/run.sh part FRAMEWORK FIRST COUNT
 #                                            the study's seeds FIRST..FIRST+COUNT-1 of FRAMEWORK
 #                                            (train.py --config configs/study.toml, resumed), then
-#                                            collected into studies/thesis-reset/study (committed)
+#                                            collected into studies/thesis-reset/study (committed),
+#                                            then evaluated (eval-part)
+#   studies/thesis-reset/run.sh eval-part FRAMEWORK FIRST COUNT [SUITE ...]
+#                                            a collected part on suites (suite paper fresh by
+#                                            default; unseen-SEED: the suite drawn from SEED) into
+#                                            studies/thesis-reset/study/eval-parts/SUITE/PART
 #   studies/thesis-reset/run.sh status       which parts are collected
+#   [UNSEEN_SEED=S] studies/thesis-reset/run.sh eval
+#                                            the complete study: every part on the known suites
+#                                            (eval-part), merged into studies/thesis-reset/eval-SUITE;
+#                                            with UNSEEN_SEED (drawn once the models are final)
+#                                            that suite and its baselines too (eval-unseen)
 #   studies/thesis-reset/run.sh pilot        the pilot: seeds 0-3 of each framework (a part each,
 #                                            ~35 min here), skipping those collected
 #   studies/thesis-reset/run.sh eval-pilot   seeds 0-3 of each collected framework on the three
@@ -38,19 +50,21 @@ suite_args() {
 }
 
 baselines() {
-  for suite in suite paper fresh; do
-    # shellcheck disable=SC2046
-    $PY eval.py --policy scripted $(suite_args $suite) --physics "$PHYSICS" --no-plots \
-      --no-progress --force --out "$OUT/baselines/scripted-$suite"
-    # shellcheck disable=SC2046
-    $PY eval.py --policy random --seeds 4 $(suite_args $suite) --physics "$PHYSICS" --no-plots \
-      --no-progress --force --out "$OUT/baselines/random-$suite"
-    if [ "$suite" = fresh ]; then
-      $PY $HERE/limits.py --suite-seed $FRESH_SEED --out "$OUT/baselines/limits-$suite.json"
-    else
-      # shellcheck disable=SC2046
-      $PY $HERE/limits.py $(suite_args $suite) --out "$OUT/baselines/limits-$suite.json"
-    fi
+  local suite args suites=("$@")
+  ((${#suites[@]})) || suites=(suite paper fresh)
+  for suite in "${suites[@]}"; do
+    case $suite in
+      unseen-*) args="--suite-seed ${suite#unseen-}" ;;
+      *) args=$(suite_args "$suite") ;;
+    esac
+    # shellcheck disable=SC2086
+    $PY eval.py --policy scripted $args --physics "$PHYSICS" --no-plots \
+      --no-progress --force --out "$OUT/baselines/scripted-${suite%%-*}"
+    # shellcheck disable=SC2086
+    $PY eval.py --policy random --seeds 4 $args --physics "$PHYSICS" --no-plots \
+      --no-progress --force --out "$OUT/baselines/random-${suite%%-*}"
+    # shellcheck disable=SC2086
+    $PY $HERE/limits.py $args --out "$OUT/baselines/limits-${suite%%-*}.json"
   done
   tables
 }
@@ -69,13 +83,90 @@ part() {
     echo "part $framework $first $count: FIRST and COUNT must give seeds within 0-39" >&2
     exit 2
   }
-  part=$PARTS/$framework
-  ((first == 0 && count == 40)) || part=$(printf '%s.seeds-%03d-%03d' "$part" "$first" $((first + count - 1)))
+  part=$PARTS/$(part_name "$framework" "$first" "$count")
   # a stopped part goes on from its last checkpoint (train.py refuses --resume without one)
   [ -e "$part/checkpoint.npz" ] && resume=(--resume)
   $PY train.py --config configs/study.toml --frameworks "$framework" --first-seed "$first" \
     --seeds "$count" --physics "$PHYSICS" --out "$part" "${resume[@]}"
   $PY -m mjxgrasp.train.parts collect "$part" "$STUDY"
+  eval_part "$framework" "$first" "$count"
+}
+
+# a part's folder name: FRAMEWORK.seeds-SSS-EEE (the whole 40 seeds: FRAMEWORK)
+part_name() {
+  local framework=$1 first=$2 count=$3
+  if ((first == 0 && count == 40)); then echo "$framework"; else
+    printf '%s.seeds-%03d-%03d' "$framework" "$first" $((first + count - 1))
+  fi
+}
+
+# a collected part's models on suites (default: the three known ones; unseen-SEED: the suite
+# drawn from SEED), each into $STUDY/eval-parts/SUITE/PART unless there already
+eval_part() {
+  local framework=$1 first=$2 count=$3 suite out args suites=("${@:4}")
+  ((${#suites[@]})) || suites=(suite paper fresh)
+  for suite in "${suites[@]}"; do
+    out=$STUDY/eval-parts/$suite/$(part_name "$framework" "$first" "$count")
+    [[ -f $out/summary.json && -f $out/cases.csv.xz ]] && continue
+    case $suite in
+      unseen-*) args="--suite-seed ${suite#unseen-}" ;;
+      *) args=$(suite_args "$suite") ;;
+    esac
+    # shellcheck disable=SC2086
+    $PY eval.py --actors "$STUDY/actors" --frameworks "$framework" \
+      --model-seeds "$first-$((first + count - 1))" $args --physics "$PHYSICS" --no-plots \
+      --no-progress --force --out "$out"
+    rm -f "$out/summary.md" "$out/mujoco.log"
+    xz -9e -f "$out/cases.csv"
+    # a drawn suite's cases are kept once, beside its parts (the same for every part)
+    if [[ -f $out/suite.csv ]]; then
+      if [[ -f $STUDY/eval-parts/$suite/suite.csv ]]; then
+        cmp -s "$out/suite.csv" "$STUDY/eval-parts/$suite/suite.csv" || {
+          echo "$out drew other cases than $STUDY/eval-parts/$suite/suite.csv" >&2
+          exit 1
+        }
+        rm "$out/suite.csv"
+      else
+        mv "$out/suite.csv" "$STUDY/eval-parts/$suite/suite.csv"
+      fi
+    fi
+  done
+}
+
+# every part of the complete study on the known suites, merged into $HERE/eval-SUITE; with
+# UNSEEN_SEED (a seed drawn once every model is final, before anything else is looked at on
+# it) that suite too, into $HERE/eval-unseen, and the baselines on it
+evaluate() {
+  local suite framework first folders unseen=() done
+  $PY -m mjxgrasp.train.parts status "$STUDY" --complete >/dev/null || {
+    echo "eval: collect every part first (run.sh status)" >&2
+    exit 2
+  }
+  if [[ -n ${UNSEEN_SEED:-} ]]; then
+    for done in "$STUDY"/eval-parts/unseen-*; do
+      [[ -e $done && ${done##*/} != "unseen-$UNSEEN_SEED" ]] && {
+        echo "$done holds another unseen suite: go on with UNSEEN_SEED=${done##*/unseen-}" >&2
+        exit 2
+      }
+    done
+    unseen=("unseen-$UNSEEN_SEED")
+  fi
+  for suite in suite paper fresh "${unseen[@]}"; do
+    folders=()
+    for framework in "${FRAMEWORKS[@]}"; do
+      for first in $(seq 0 4 36); do
+        eval_part "$framework" "$first" 4 "$suite"
+        folders+=("$STUDY/eval-parts/$suite/$(part_name "$framework" "$first" 4)")
+      done
+    done
+    $PY -m mjxgrasp.evaluate.merge "$HERE/eval-${suite%%-*}" "${folders[@]}" --force
+    xz -9e -f "$HERE/eval-${suite%%-*}/cases.csv"
+    if [[ -f $STUDY/eval-parts/$suite/suite.csv ]]; then
+      cp "$STUDY/eval-parts/$suite/suite.csv" "$HERE/eval-${suite%%-*}/suite.csv"
+    fi
+  done
+  $PY -m mjxgrasp.train.parts curves "$STUDY" "$HERE/eval-suite/training_curves.png"
+  baselines suite paper fresh "${unseen[@]}"
 }
 
 # the frameworks whose seeds 0-3 are collected
@@ -118,12 +209,15 @@ eval_pilot() {
 }
 
 case "${1:-}" in
-  baselines) baselines ;;
+  baselines) baselines "${@:2}" ;;
   tables) tables ;;
   close-time) $PY $HERE/close_time.py --envs 300 --seed 1 ;;
   part) [ $# -eq 4 ] || { echo "usage: $0 part FRAMEWORK FIRST COUNT" >&2; exit 2; }; part "$2" "$3" "$4" ;;
+  eval-part) [ $# -ge 4 ] || { echo "usage: $0 eval-part FRAMEWORK FIRST COUNT [SUITE ...]" >&2; exit 2; }
+    eval_part "$2" "$3" "$4" "${@:5}" ;;
   status) $PY -m mjxgrasp.train.parts status "$STUDY" ;;
   pilot) pilot ;;
   eval-pilot) eval_pilot ;;
-  *) echo "usage: $0 baselines|tables|close-time|part FRAMEWORK FIRST COUNT|status|pilot|eval-pilot" >&2; exit 2 ;;
+  eval) evaluate ;;
+  *) echo "usage: $0 baselines [SUITE ...]|tables|close-time|part FRAMEWORK FIRST COUNT|eval-part FRAMEWORK FIRST COUNT [SUITE ...]|status|pilot|eval-pilot|eval" >&2; exit 2 ;;
 esac
