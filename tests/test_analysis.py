@@ -143,7 +143,8 @@ def test_suites_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
     rng = np.random.default_rng(9)
     study, base = tmp_path / "study", tmp_path / "baselines"
     held = {}
-    for suffix in ("suite", "fresh"):  # no eval-paper: that column is left out
+    evaluated = ("suite", "fresh", "unseen")
+    for suffix in evaluated:  # no eval-paper: that column is left out
         rates = {"epsdelta-full": rng.uniform(0.6, 0.9, 4), "delta-full": rng.uniform(0.2, 0.4, 4)}
         table = _table(rng, rates, cases=48)
         _eval_folder(study / f"eval-{suffix}", table)
@@ -153,24 +154,26 @@ def test_suites_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
         zero = _table(rng, {"scripted": np.array([0.5])}, cases=48)
         _eval_folder(base / f"scripted-{suffix}", zero)
         held[suffix]["zero"] = zero["sustained_holding"].mean()
-    summary = study / "eval-fresh" / "summary.json"
-    with open(summary) as handle:
-        fresh = json.load(handle)
-    fresh["meta"]["cases"] = "generate_test_suite(seed=77, objects_per_type=2)"
-    with open(summary, "w") as handle:
-        json.dump(fresh, handle)
+    for suffix, seed in (("fresh", 77), ("unseen", 78)):
+        summary = study / f"eval-{suffix}" / "summary.json"
+        with open(summary) as handle:
+            fresh = json.load(handle)
+        fresh["meta"]["cases"] = f"generate_test_suite(seed={seed}, objects_per_type=2)"
+        with open(summary, "w") as handle:
+            json.dump(fresh, handle)
     lines = tables.suites_table(list(tables._evaluated_suites(str(study))), str(base))
     header = lines[2]
     assert "(`fresh`, cases `generate_test_suite(seed=77, objects_per_type=2)`)" in header
+    assert "(`unseen`, cases `generate_test_suite(seed=78, objects_per_type=2)`)" in header
     assert "(`suite`)" in header and "(`paper`" not in header
     rows = {line.split(" | ")[0]: line.split(" | ")[1:] for line in lines if line.startswith("| ")}
     for name in ("epsdelta-full", "delta-full"):
         cells = rows[f"| {name}"]
         assert [cell.split(" ±")[0] for cell in cells] == [
-            f"{100 * held[suffix][name]:.1f}" for suffix in ("suite", "fresh")
+            f"{100 * held[suffix][name]:.1f}" for suffix in evaluated
         ]
     zero_cells = [cell.rstrip(" |") for cell in rows["| *zero action*"]]
-    assert zero_cells == [f"{100 * held[s]['zero']:.1f}" for s in ("suite", "fresh")]
+    assert zero_cells == [f"{100 * held[s]['zero']:.1f}" for s in evaluated]
 
 
 def test_episode_ends_find_the_cases_no_policy_can_hold(tmp_path, capsys):
@@ -360,3 +363,40 @@ def test_reset_protocol_report_counts_each_kind_of_reset():
         "sphere 0.0 % (standing 0.0 % of 1; knocked over 0, stood on a retry 1, standing but "
         "over at the first step 0)"
     )
+
+
+def test_thesis_reset_goals_test_the_margin_and_the_zero_action_over_seeds():
+    """Issue 34's goals in the thesis-reset report: 'x above y by 30 points' is a one-sided
+    paired test over seeds of x - 0.30 against y, and a framework against the zero action a test
+    of its per-seed rates against that one rate; both as scipy computes them."""
+    goals = _study_script("report", "studies/thesis-reset")
+    rng = np.random.default_rng(3)
+    x_rates, y_rates = rng.uniform(0.75, 0.9, 12), rng.uniform(0.35, 0.5, 12)
+    table = _table(rng, {"epsdelta-full": x_rates, "binary-full": y_rates}, cases=240)
+    mine = {
+        name: np.array(
+            [
+                table["sustained_holding"][
+                    (table["framework"] == name) & (table["seed"] == s)
+                ].mean()
+                for s in range(12)
+            ]
+        )
+        for name in ("epsdelta-full", "binary-full")
+    }
+    diff, p, met = goals.ordering_goal(table, "epsdelta-full", "binary-full", 30.0)
+    expected = stats.ttest_rel(
+        mine["epsdelta-full"] - 0.30, mine["binary-full"], alternative="greater"
+    )
+    assert diff == pytest.approx(100 * np.mean(mine["epsdelta-full"] - mine["binary-full"]))
+    assert p == pytest.approx(expected.pvalue) and met == (expected.pvalue < 0.01)
+    # the same pair against a margin it cannot clear is not met, however small its p without one
+    _, p_far, met_far = goals.ordering_goal(table, "epsdelta-full", "binary-full", 60.0)
+    assert p_far > 0.99 and not met_far
+    diff, p, met = goals.zero_goal(table, "binary-full", 0.30)
+    expected = stats.ttest_1samp(mine["binary-full"], 0.30, alternative="greater")
+    assert diff == pytest.approx(100 * (mine["binary-full"].mean() - 0.30))
+    assert p == pytest.approx(expected.pvalue) and met
+    assert not goals.zero_goal(table, "binary-full", 0.60)[2]
+    with pytest.raises(ValueError, match="give seeds as 'A-B'"):
+        goals.parse_seeds("3-1")

@@ -2,7 +2,7 @@
 
 Everything between `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->` in the report is
 replaced by tables built from the evaluations under RESULTS (`eval-suite/`, `eval-paper/`,
-`eval-fresh/`: whichever exist) and the baselines (scripted, random) under `--baselines`
+`eval-fresh/`, `eval-unseen/`: whichever exist) and the baselines (scripted, random) under `--baselines`
 (default: `baselines` beside RESULTS); no figure is typed by hand. The squeezed-reset study's
 tables (studies/squeezed-40/README.md):
 
@@ -36,7 +36,9 @@ SUITES = (
     ("suite", "the project's seeded 240 cases"),
     ("paper", "the thesis's own 240 cases"),
     ("fresh", "a fresh suite drawn after training"),
+    ("unseen", "a second fresh suite, drawn once the models were final"),
 )
+DRAWN = ("fresh", "unseen")  # suites drawn from a seed: their caption names it
 # the thesis on success per wrist-error case (4.12-f; the issue's reading of its plots for H)
 THESIS_BY_CASE = (
     "the thesis (4.12-f): cuboids and cylinders 'comparatively robust across wrist errors' "
@@ -62,7 +64,7 @@ def _baseline(base: str, suffix: str, policy: str = "scripted") -> dict | None:
 
 def _drawn(suffix: str, meta: dict) -> str:
     """The cases a fresh suite was drawn as, for its caption; nothing for a known suite."""
-    return f", cases `{meta['cases']}`" if suffix == "fresh" else ""
+    return f", cases `{meta['cases']}`" if suffix in DRAWN else ""
 
 
 def _pct(rate: dict) -> str:

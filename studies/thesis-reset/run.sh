@@ -205,7 +205,8 @@ eval_pilot() {
     xz -9e -f "$HERE/pilot/eval-$suite/cases.csv"
   done
   $PY -m mjxgrasp.train.parts curves "$STUDY" "$HERE/pilot/training_curves.png"
-  $PY $HERE/pilot.py --pilot "$HERE/pilot" --baselines "$HERE/baselines" --report "$HERE/README.md"
+  $PY $HERE/report.py --evals "$HERE/pilot" --seeds 0-3 --baselines "$HERE/baselines" \
+    --report "$HERE/README.md" --block pilot
 }
 
 case "${1:-}" in
