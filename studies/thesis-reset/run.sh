@@ -133,15 +133,32 @@ eval_part() {
   done
 }
 
+# the collected 4-seed parts, as "FRAMEWORK FIRST" lines
+collected_parts() {
+  $PY - "$STUDY" <<'PYEOF'
+import sys
+from mjxgrasp.train import parts
+for framework, seeds in parts.collected_seeds(sys.argv[1]).items():
+    for first in sorted(s for s in seeds if s % 4 == 0 and set(range(s, s + 4)) <= set(seeds)):
+        print(framework, first)
+PYEOF
+}
+
 # every part of the complete study on the known suites, merged into $HERE/eval-SUITE; with
 # UNSEEN_SEED (a seed drawn once every model is final, before anything else is looked at on
-# it) that suite too, into $HERE/eval-unseen, and the baselines on it
+# it) that suite too, into $HERE/eval-unseen; then the baselines on every suite. PARTIAL=1
+# merges the parts collected so far into runs/thesis-reset/partial/ instead (no unseen suite).
 evaluate() {
-  local suite framework first folders unseen=() done
-  $PY -m mjxgrasp.train.parts status "$STUDY" --complete >/dev/null || {
-    echo "eval: collect every part first (run.sh status)" >&2
-    exit 2
-  }
+  local suite framework first folders unseen=() done into=$HERE
+  if [[ ${PARTIAL:-} == 1 ]]; then
+    [[ -z ${UNSEEN_SEED:-} ]] || { echo "eval: the unseen suite waits for every part" >&2; exit 2; }
+    into=$OUT/partial
+  else
+    $PY -m mjxgrasp.train.parts status "$STUDY" --complete >/dev/null || {
+      echo "eval: collect every part first (run.sh status), or PARTIAL=1" >&2
+      exit 2
+    }
+  fi
   if [[ -n ${UNSEEN_SEED:-} ]]; then
     for done in "$STUDY"/eval-parts/unseen-*; do
       [[ -e $done && ${done##*/} != "unseen-$UNSEEN_SEED" ]] && {
@@ -153,20 +170,19 @@ evaluate() {
   fi
   for suite in suite paper fresh "${unseen[@]}"; do
     folders=()
-    for framework in "${FRAMEWORKS[@]}"; do
-      for first in $(seq 0 4 36); do
-        eval_part "$framework" "$first" 4 "$suite"
-        folders+=("$STUDY/eval-parts/$suite/$(part_name "$framework" "$first" 4)")
-      done
-    done
-    $PY -m mjxgrasp.evaluate.merge "$HERE/eval-${suite%%-*}" "${folders[@]}" --force
-    xz -9e -f "$HERE/eval-${suite%%-*}/cases.csv"
+    while read -r framework first; do
+      eval_part "$framework" "$first" 4 "$suite"
+      folders+=("$STUDY/eval-parts/$suite/$(part_name "$framework" "$first" 4)")
+    done < <(collected_parts)
+    $PY -m mjxgrasp.evaluate.merge "$into/eval-${suite%%-*}" "${folders[@]}" --force
+    xz -9e -f "$into/eval-${suite%%-*}/cases.csv"
     if [[ -f $STUDY/eval-parts/$suite/suite.csv ]]; then
-      cp "$STUDY/eval-parts/$suite/suite.csv" "$HERE/eval-${suite%%-*}/suite.csv"
+      cp "$STUDY/eval-parts/$suite/suite.csv" "$into/eval-${suite%%-*}/suite.csv"
     fi
   done
-  $PY -m mjxgrasp.train.parts curves "$STUDY" "$HERE/eval-suite/training_curves.png"
-  baselines suite paper fresh "${unseen[@]}"
+  $PY -m mjxgrasp.train.parts curves "$STUDY" "$into/eval-suite/training_curves.png"
+  [[ $into == "$HERE" ]] && baselines suite paper fresh "${unseen[@]}"
+  return 0
 }
 
 # the frameworks whose seeds 0-3 are collected

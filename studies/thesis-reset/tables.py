@@ -2,8 +2,8 @@
 
 Reads each eval.py folder (scripted-SUITE, random-SUITE) and limits-SUITE.json under --runs and
 writes --out/baselines.md (success per object type, the median summed contact force of held
-trials, redrawn cases, fingers closed to their limit) and a copy of each folder's summary.json
-and summary.md (not its cases.csv) under --out/NAME/.
+trials, redrawn cases, fingers closed to their limit) and a copy of each folder's summary.json,
+summary.md and cases table (cases.csv.xz) under --out/NAME/.
 
     python studies/thesis-reset/tables.py --runs runs/thesis-reset/baselines \\
         --out studies/thesis-reset/baselines
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import lzma
 import os
 import shutil
 import sys
@@ -20,12 +21,13 @@ import sys
 import numpy as np
 
 from mjxgrasp.constants import OBJECT_TYPES
-from mjxgrasp.evaluate.report import cases_file, read_cases_csv
+from mjxgrasp.evaluate.report import cases_file, open_cases, read_cases_csv
 
 SUITES = {
     "suite": "project's suite (mjxgrasp/data/test_suite.csv)",
     "paper": "thesis's cases (paper_test_cases.csv)",
     "fresh": "fresh suite (seed 1985471)",
+    "unseen": "unseen suite (drawn once the models were final)",
 }
 POLICIES = ("scripted", "random")
 GROUPS = (*OBJECT_TYPES, "all")
@@ -130,6 +132,12 @@ def main(argv=None) -> int:
         os.makedirs(target, exist_ok=True)
         for file in ("summary.json", "summary.md"):
             shutil.copyfile(os.path.join(args.runs, name, file), os.path.join(target, file))
+        # and its cases, for the per-case tables beside the study's (xz, as the study's)
+        with open_cases(cases_file(os.path.join(args.runs, name))) as handle:
+            rows = handle.read()
+        cases = os.path.join(target, "cases.csv.xz")
+        with lzma.open(cases, "wt", preset=9 | lzma.PRESET_EXTREME, newline="") as handle:
+            handle.write(rows)
     print(text)
     return 0
 
