@@ -82,6 +82,14 @@ def test_seed_subsets_report_the_groups_means_and_the_orderings_over_seeds():
     assert ordering.startswith(f"epsdelta-full > delta-full: {diff:+.1f} pts, p {p:.2g} over seeds")
     # both 4-seed groups see a 45-point gap, and significantly so over their 240 trials
     assert "4 seeds: same sign 2/2" in ordering and "over trials 2/2" in ordering
+    # a study still training: delta-full's seeds 4-7 are not there yet, so only seeds 0-3 group
+    partial = {c: v[(table["framework"] == "epsdelta-full") | (table["seed"] < 4)]
+               for c, v in table.items()}  # fmt: skip
+    lines = seed_subsets.subsets_report(partial, [4, 8])
+    assert lines[0] == "4 seeds (the seeds every framework holds, of 8); groups: 1 of 4"
+    line = next(line for line in lines if line.startswith("epsdelta-full:"))
+    mean = 100 * rates["epsdelta-full"][:4].mean()
+    assert line == f"epsdelta-full: {mean:.1f} % over all, 4-seed groups {mean:.1f}-{mean:.1f} %"
 
 
 def test_seed_subsets_refuse_a_folder_without_cases(tmp_path, capsys):
@@ -398,5 +406,13 @@ def test_thesis_reset_goals_test_the_margin_and_the_zero_action_over_seeds():
     assert diff == pytest.approx(100 * (mine["binary-full"].mean() - 0.30))
     assert p == pytest.approx(expected.pvalue) and met
     assert not goals.zero_goal(table, "binary-full", 0.60)[2]
+    # the held force: the median over held trials only, per object type ("-" where none held)
+    table["object_type"] = np.array(["box", "cylinder", "sphere"])[table["case_index"] % 3]
+    table["contact_force_sum"] = rng.uniform(5.0, 120.0, len(table["seed"]))
+    table["sustained_holding"][table["object_type"] == "sphere"] = 0.0
+    mine = (table["framework"] == "epsdelta-full") & (table["sustained_holding"] > 0.5)
+    box = np.median(table["contact_force_sum"][mine & (table["object_type"] == "box")])
+    cylinder = np.median(table["contact_force_sum"][mine & (table["object_type"] == "cylinder")])
+    assert goals.held_force(table, "epsdelta-full") == f"{box:.1f} / {cylinder:.1f} / -"
     with pytest.raises(ValueError, match="give seeds as 'A-B'"):
         goals.parse_seeds("3-1")

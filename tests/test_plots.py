@@ -2,6 +2,7 @@
 
 import csv
 import math
+import os
 
 import matplotlib.image as mpimg
 import numpy as np
@@ -245,6 +246,15 @@ def test_figures_plot_the_tables_success_rates(tmp_path):
     got = P.plot_success_by_object(table, tmp_path / "new" / "folder" / "object.png")
     assert got == str(tmp_path / "new" / "folder" / "object.png")
     _assert_png(got, 600, 1200)
+    # the palette PNG holds matplotlib's own RGBA rendering of the figure to within its palette,
+    # in well under half its bytes
+    full = tmp_path / "full.png"
+    P.success_vs_error_figure(table).savefig(full, dpi=P.DPI)
+    palette = P.plot_success_vs_error(table, tmp_path / "palette.png")
+    want, have = mpimg.imread(full)[..., :3], mpimg.imread(palette)[..., :3]
+    assert want.shape == have.shape
+    assert np.abs(want - have).mean() < 2e-3 and np.quantile(np.abs(want - have), 0.999) < 0.05
+    assert os.path.getsize(palette) < 0.5 * os.path.getsize(full)
 
 
 def test_training_curve_figure_draws_the_smoothed_logs(tmp_path):

@@ -17,14 +17,26 @@ import argparse
 import numpy as np
 
 from mjxgrasp.evaluate import report
-from mjxgrasp.evaluate.stats import frameworks_in, seed_rates
+from mjxgrasp.evaluate.stats import frameworks_in, seed_rates, select_seeds
 
 ALPHA = 0.01
 
 
 def subsets_report(table: dict[str, np.ndarray], sizes: list[int]) -> list[str]:
+    """The report's lines. Where the frameworks hold different seeds (a study still training),
+    only the seeds every framework holds are grouped, and group sizes above their count are
+    left out."""
+    held = [set(table["seed"][table["framework"] == f].tolist()) for f in frameworks_in(table)]
+    common = np.array(sorted(set.intersection(*held)), dtype=np.int64)
+    every = len(np.unique(table["seed"]))
+    shared = ""
+    if len(common) < every:
+        table = select_seeds(table, common)
+        shared = f" (the seeds every framework holds, of {every})"
+    sizes = [k for k in sizes if k <= len(common)]
     seeds = np.unique(table["seed"])
-    lines = [f"{len(seeds)} seeds; groups: {', '.join(f'{len(seeds) // k} of {k}' for k in sizes)}"]
+    groups = ", ".join(f"{len(seeds) // k} of {k}" for k in sizes) or "none"
+    lines = [f"{len(seeds)} seeds{shared}; groups: {groups}"]
     rates = {k: report.group_rates(table, k) for k in sizes}
     for framework in frameworks_in(table):
         mine = table["framework"] == framework

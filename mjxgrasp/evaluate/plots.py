@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import gzip
+import io
 import os
 import pathlib
 from collections.abc import Mapping
@@ -20,6 +21,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402
 
 from mjxgrasp.constants import OBJECT_TYPES  # noqa: E402
 from mjxgrasp.evaluate.stats import frameworks_in, mass_bins, mean_se2  # noqa: E402
@@ -123,10 +125,18 @@ def _png_path(path: str | os.PathLike) -> pathlib.Path:
 
 
 def _save(fig: plt.Figure, out: pathlib.Path) -> str:
+    """Write the figure as a 256-colour palette PNG: about a third of the bytes of matplotlib's
+    RGBA file for the same pixels to within the palette (a plot has few colours; the figures are
+    opaque), so that a study's figures stay small in its committed record."""
+    buffer = io.BytesIO()
     try:
-        fig.savefig(out, dpi=DPI)
+        fig.savefig(buffer, dpi=DPI, format="png")
     finally:
         plt.close(fig)
+    buffer.seek(0)
+    with Image.open(buffer) as image:
+        palette = image.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+    palette.save(out, format="PNG", optimize=True)
     return str(out)
 
 

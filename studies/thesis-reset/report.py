@@ -4,16 +4,17 @@ Writes the block between `<!-- NAME:begin -->` and `<!-- NAME:end -->` of --repo
 success per framework and object type (mean ± 2 SE over seeds) beside the zero action and the
 random policy under the same reset (--baselines) and the thesis's figures; the median summed
 contact force at the end of held trials; the thesis's orderings as one-sided paired t-tests over
-seeds (n - 1 dof) and over trials; with --goals, issue 34's goals checked one by one. Every
-figure is computed from the cases tables (--seeds keeps some seeds only: the pilot is seeds 0-3
-of the study), none is typed by hand.
+seeds (n - 1 dof) and over trials; with --goals, issue 34's goals checked one by one
+(--goals-only: the held force and the goals alone, for the study, whose success tables and
+orderings analysis.tables writes). Every figure is computed from the cases tables (--seeds keeps
+some seeds only: the pilot is seeds 0-3 of the study), none is typed by hand.
 
     python studies/thesis-reset/report.py --evals studies/thesis-reset --seeds 0-3 \\
         --baselines studies/thesis-reset/baselines --report studies/thesis-reset/README.md \\
         --block pilot
-    python studies/thesis-reset/report.py --evals studies/thesis-reset --goals \\
+    python studies/thesis-reset/report.py --evals studies/thesis-reset --goals-only \\
         --baselines studies/thesis-reset/baselines --report studies/thesis-reset/README.md \\
-        --block study
+        --block goals
 """
 
 from __future__ import annotations
@@ -252,7 +253,25 @@ def goal_lines(loaded: dict[str, tuple], baselines: str) -> list[str]:
     return lines
 
 
-def build(evals: str, baselines: str, seeds: np.ndarray | None, goals: bool) -> str:
+def force_lines(loaded: dict[str, tuple]) -> list[str]:
+    """The held force alone, a framework a row and a suite a column."""
+    frameworks = sorted({f for _, _, summary in loaded.values() for f in summary["frameworks"]})
+    lines = [
+        "Median summed contact force at the end of held trials, box / cylinder / sphere (N):",
+        "",
+        "| framework | " + " | ".join(f"`{s}`" for s in loaded) + " |",
+        "| --- | " + " | ".join("---" for _ in loaded) + " |",
+    ]
+    for name in frameworks:
+        cells = [held_force(table, name) for _, table, _ in loaded.values()]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines.append("")
+    return lines
+
+
+def build(
+    evals: str, baselines: str, seeds: np.ndarray | None, goals: bool, goals_only: bool = False
+) -> str:
     loaded = {}
     for suite in SUITES:
         found = load_suite(evals, suite, seeds)
@@ -260,6 +279,8 @@ def build(evals: str, baselines: str, seeds: np.ndarray | None, goals: bool) -> 
             loaded[suite] = found
     if not loaded:
         raise SystemExit(f"no merged evaluations (eval-SUITE/summary.json) under {evals}")
+    if goals_only:
+        return "\n".join(force_lines(loaded) + goal_lines(loaded, baselines))
     lines = []
     for suite, found in loaded.items():
         lines += suite_lines(found, baselines, suite)
@@ -277,6 +298,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--block", required=True, help="the marker block's name")
     parser.add_argument("--seeds", default=None, help="keep seeds A-B only (default: all)")
     parser.add_argument("--goals", action="store_true", help="check issue 34's goals too")
+    parser.add_argument(
+        "--goals-only",
+        action="store_true",
+        help="the held force and the goals only (beside analysis.tables' tables and orderings)",
+    )
     args = parser.parse_args(argv)
     begin, end = f"<!-- {args.block}:begin -->", f"<!-- {args.block}:end -->"
     with open(args.report) as handle:
@@ -285,7 +311,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {args.report} has no {begin} ... {end} block", file=sys.stderr)
         return 2
     try:
-        body = build(args.evals, args.baselines, parse_seeds(args.seeds), args.goals)
+        body = build(
+            args.evals, args.baselines, parse_seeds(args.seeds), args.goals, args.goals_only
+        )
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

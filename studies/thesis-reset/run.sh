@@ -20,6 +20,12 @@
 #                                            (eval-part), merged into studies/thesis-reset/eval-SUITE;
 #                                            with UNSEEN_SEED (drawn once the models are final)
 #                                            that suite and its baselines too (eval-unseen)
+#                                            (PARTIAL=1: the parts collected so far, merged into
+#                                            runs/thesis-reset/partial/)
+#   [PARTIAL=1] studies/thesis-reset/run.sh report
+#                                            the README's generated blocks and analysis/, from
+#                                            the merged evaluations (PARTIAL=1: those of the
+#                                            parts so far, into runs/thesis-reset/partial/)
 #   studies/thesis-reset/run.sh pilot        the pilot: seeds 0-3 of each framework (a part each,
 #                                            ~35 min here), skipping those collected
 #   studies/thesis-reset/run.sh eval-pilot   seeds 0-3 of each collected framework on the three
@@ -225,6 +231,41 @@ eval_pilot() {
     --report "$HERE/README.md" --block pilot
 }
 
+# the report's generated blocks in README.md, from the merged evaluations: the summary and the
+# 40-seed tables (analysis.tables), the held force and issue 34's goals (report.py --goals-only),
+# the pilot (report.py --seeds 0-3); then the analyses, into $HERE/analysis/ (each file's first
+# line its command). PARTIAL=1: from runs/thesis-reset/partial (run.sh eval), into a copy of the
+# README there, to look at the study so far without touching its record.
+report() {
+  local from=$HERE doc=$HERE/README.md analysis=$HERE/analysis suite folder
+  if [[ ${PARTIAL:-} == 1 ]]; then
+    from=$OUT/partial doc=$OUT/partial/README.md analysis=$OUT/partial/analysis
+    cp "$HERE/README.md" "$doc"
+  fi
+  $PY -m mjxgrasp.analysis.tables "$from" "$doc" --baselines "$HERE/baselines" \
+    --block summary --headline
+  $PY -m mjxgrasp.analysis.tables "$from" "$doc" --baselines "$HERE/baselines" \
+    --block study-40 --per-case
+  $PY $HERE/report.py --evals "$from" --goals-only --baselines "$HERE/baselines" \
+    --report "$doc" --block goals
+  $PY $HERE/report.py --evals "$from" --seeds 0-3 --baselines "$HERE/baselines" \
+    --report "$doc" --block pilot
+  mkdir -p "$analysis"
+  for suite in suite paper fresh unseen; do
+    folder=$from/eval-$suite
+    [[ -f $folder/summary.json ]] || continue
+    {
+      echo "# $PY -m mjxgrasp.analysis.seed_subsets $folder"
+      $PY -m mjxgrasp.analysis.seed_subsets "$folder"
+    } > "$analysis/seed-subsets-$suite.txt"
+    {
+      echo "# $PY -m mjxgrasp.analysis.versus_scripted $folder $HERE/baselines/scripted-$suite"
+      $PY -m mjxgrasp.analysis.versus_scripted "$folder" "$HERE/baselines/scripted-$suite"
+    } > "$analysis/versus-scripted-$suite.txt"
+  done
+  echo "wrote the blocks of $doc and $analysis/"
+}
+
 case "${1:-}" in
   baselines) baselines "${@:2}" ;;
   tables) tables ;;
@@ -236,5 +277,6 @@ case "${1:-}" in
   pilot) pilot ;;
   eval-pilot) eval_pilot ;;
   eval) evaluate ;;
-  *) echo "usage: $0 baselines [SUITE ...]|tables|close-time|part FRAMEWORK FIRST COUNT|eval-part FRAMEWORK FIRST COUNT [SUITE ...]|status|pilot|eval-pilot|eval" >&2; exit 2 ;;
+  report) report ;;
+  *) echo "usage: $0 baselines [SUITE ...]|tables|close-time|part FRAMEWORK FIRST COUNT|eval-part FRAMEWORK FIRST COUNT [SUITE ...]|status|pilot|eval-pilot|eval|report" >&2; exit 2 ;;
 esac
