@@ -10,6 +10,12 @@
 #                                            (train.py --config configs/study.toml, resumed), then
 #                                            collected into studies/thesis-reset/study (committed),
 #                                            then evaluated (eval-part)
+#   studies/thesis-reset/run.sh round FIRST COUNT [FRAMEWORK ...]
+#                                            seeds FIRST..FIRST+COUNT-1 of the frameworks (all 7
+#                                            by default) not yet collected, in one run (cheaper
+#                                            per model than a part each), collected as a part per
+#                                            framework, then each evaluated (eval-part);
+#                                            round-train: without the evaluations
 #   studies/thesis-reset/run.sh eval-part FRAMEWORK FIRST COUNT [SUITE ...]
 #                                            a collected part on suites (suite paper fresh by
 #                                            default; unseen-SEED: the suite drawn from SEED) into
@@ -96,6 +102,47 @@ part() {
     --seeds "$count" --physics "$PHYSICS" --out "$part" "${resume[@]}"
   $PY -m mjxgrasp.train.parts collect "$part" "$STUDY"
   eval_part "$framework" "$first" "$count"
+}
+
+# whether FRAMEWORK's seeds FIRST..FIRST+COUNT-1 are all collected
+is_collected() {
+  $PY - "$STUDY" "$@" <<'PYEOF'
+import os, sys
+from mjxgrasp.train import parts
+study, framework, first, count = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+held = parts.collected_seeds(study).get(framework, []) if os.path.isdir(study) else []
+sys.exit(0 if set(range(first, first + count)) <= set(held) else 1)
+PYEOF
+}
+
+# seeds FIRST..FIRST+COUNT-1 of several frameworks (default: the 7), those not yet collected,
+# in one run: one process trains them vmapped together, less time per model than a part each;
+# then collected into $STUDY as a part per framework (the same names as `part`'s)
+round_train() {
+  local first=$1 count=$2 frameworks=("${@:3}") todo=() framework run resume=()
+  [[ $first =~ ^[0-9]+$ && $count =~ ^[0-9]+$ && $count -ge 1 && $((first + count)) -le 40 ]] || {
+    echo "round $first $count: FIRST and COUNT must give seeds within 0-39" >&2
+    exit 2
+  }
+  ((${#frameworks[@]})) || frameworks=("${FRAMEWORKS[@]}")
+  for framework in "${frameworks[@]}"; do
+    is_collected "$framework" "$first" "$count" || todo+=("$framework")
+  done
+  ((${#todo[@]})) || return 0
+  run=$PARTS/$(IFS=+; echo "${todo[*]}").$(printf 'seeds-%03d-%03d' "$first" $((first + count - 1)))
+  [ -e "$run/checkpoint.npz" ] && resume=(--resume)
+  $PY train.py --config configs/study.toml --frameworks "$(IFS=,; echo "${todo[*]}")" \
+    --first-seed "$first" --seeds "$count" --physics "$PHYSICS" --out "$run" "${resume[@]}"
+  $PY -m mjxgrasp.train.parts collect "$run" "$STUDY"
+}
+
+round() {
+  local first=$1 count=$2 framework frameworks=("${@:3}")
+  round_train "$@"
+  ((${#frameworks[@]})) || frameworks=("${FRAMEWORKS[@]}")
+  for framework in "${frameworks[@]}"; do
+    eval_part "$framework" "$first" "$count"
+  done
 }
 
 # a part's folder name: FRAMEWORK.seeds-SSS-EEE (the whole 40 seeds: FRAMEWORK)
@@ -271,6 +318,10 @@ case "${1:-}" in
   tables) tables ;;
   close-time) $PY $HERE/close_time.py --envs 300 --seed 1 ;;
   part) [ $# -eq 4 ] || { echo "usage: $0 part FRAMEWORK FIRST COUNT" >&2; exit 2; }; part "$2" "$3" "$4" ;;
+  round) [ $# -ge 3 ] || { echo "usage: $0 round FIRST COUNT [FRAMEWORK ...]" >&2; exit 2; }
+    round "${@:2}" ;;
+  round-train) [ $# -ge 3 ] || { echo "usage: $0 round-train FIRST COUNT [FRAMEWORK ...]" >&2; exit 2; }
+    round_train "${@:2}" ;;
   eval-part) [ $# -ge 4 ] || { echo "usage: $0 eval-part FRAMEWORK FIRST COUNT [SUITE ...]" >&2; exit 2; }
     eval_part "$2" "$3" "$4" "${@:5}" ;;
   status) $PY -m mjxgrasp.train.parts status "$STUDY" ;;
@@ -278,5 +329,5 @@ case "${1:-}" in
   eval-pilot) eval_pilot ;;
   eval) evaluate ;;
   report) report ;;
-  *) echo "usage: $0 baselines [SUITE ...]|tables|close-time|part FRAMEWORK FIRST COUNT|eval-part FRAMEWORK FIRST COUNT [SUITE ...]|status|pilot|eval-pilot|eval|report" >&2; exit 2 ;;
+  *) echo "usage: $0 baselines [SUITE ...]|tables|close-time|part FRAMEWORK FIRST COUNT|round FIRST COUNT [FRAMEWORK ...]|round-train FIRST COUNT [FRAMEWORK ...]|eval-part FRAMEWORK FIRST COUNT [SUITE ...]|status|pilot|eval-pilot|eval|report" >&2; exit 2 ;;
 esac
