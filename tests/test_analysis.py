@@ -147,6 +147,26 @@ def test_goal_lines_do_not_call_met_what_the_zero_action_holds_too(tmp_path):
     assert sphere in text.splitlines()
 
 
+def test_the_standing_column_only_where_a_reset_left_its_object_knocked_over(tmp_path):
+    """Under a reset that redraws knocked-over cases the standing success is the box and
+    cylinder success again: the per-case tables leave that column out, and bring it back where
+    some reset left its object over, with the success over the other trials."""
+    rng = np.random.default_rng(5)
+    table = _table(rng, {"epsdelta-full": [0.6, 0.8]}, cases=48)
+    _eval_folder(tmp_path / "eval-suite", table)
+    text = tables.build(str(tmp_path), str(tmp_path / "baselines"), per_case=True)
+    assert "box / cyl, standing" not in text and "every reset left its object standing." in text
+    knocked = dict(table, reset_unstable=(table["case_index"] == 0).astype(float))
+    _eval_folder(tmp_path / "eval-suite", knocked)
+    tables._rows.cache_clear()
+    text = tables.build(str(tmp_path), str(tmp_path / "baselines"), per_case=True)
+    assert "box / cyl, standing" in text
+    (row,) = [line for line in text.splitlines() if line.startswith("| epsdelta-full | 2 |")]
+    boxes = table["case_index"] % 3 == 0  # _eval_folder's object types
+    want = 100 * table["sustained_holding"][boxes & (table["case_index"] != 0)].mean()
+    assert row.split(" | ")[6].split(" / ")[0] == f"{want:.1f}"
+
+
 def test_suites_table_puts_the_fresh_suite_beside_the_known_ones(tmp_path):
     rng = np.random.default_rng(9)
     study, base = tmp_path / "study", tmp_path / "baselines"

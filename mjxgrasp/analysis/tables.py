@@ -13,7 +13,8 @@ tables (studies/squeezed-40/README.md):
 
 `--headline` writes the short form (success per object on the project's suite, then all objects
 on every evaluated suite side by side); the default, each suite's success, goal and ordering
-tables, with `--per-case` also the standing cuboids and cylinders and success per error case.
+tables, with `--per-case` also the standing cuboids and cylinders (where some reset left its
+object knocked over) and success per error case.
 """
 
 from __future__ import annotations
@@ -221,18 +222,22 @@ def build(results: str, base: str, per_case: bool = False) -> str:
             if os.path.isfile(os.path.join(base, f"{policy}-{suffix}", "summary.json"))
         ]
         baselines = [(policy, _load(os.path.join(path, "summary.json"))) for policy, path in found]
-        folders = {"run": folder, **dict(found)} if per_case else None
+        # the standing column only where some reset left its object knocked over (the
+        # thesis's reset redraws such a case, so there it would repeat the box and cylinder)
+        standing = per_case and _knocked_over(folder)
+        folders = {"run": folder, **dict(found)} if standing else None
         meta = run["meta"]
+        if standing:
+            note = "; standing: success on the cuboids and cylinders the reset leaves standing."
+        elif per_case:
+            note = "; every reset left its object standing."
+        else:
+            note = "."
         parts += [
             f"### Success on {description} (`{folder}`{_drawn(suffix, meta)})",
             "",
             f"Models: {meta.get('models')} ({_source(meta)}); "
-            "% sustained holding, mean over seeds ± 2 SE over seeds"
-            + (
-                "; standing: success on the cuboids and cylinders the reset leaves standing."
-                if per_case
-                else "."
-            ),
+            "% sustained holding, mean over seeds ± 2 SE over seeds" + note,
             "",
             *success_table(run, baselines, folders),
             "",
@@ -307,6 +312,11 @@ def _rows(folder: str) -> tuple[dict[str, str], ...]:
     """The rows of an eval.py cases.csv or cases.csv.gz (read once per folder)."""
     with report.open_cases(report.cases_file(folder)) as handle:
         return tuple(csv.DictReader(handle))
+
+
+def _knocked_over(folder: str) -> bool:
+    """Whether any trial's reset left its object knocked over (reset_unstable)."""
+    return any(float(r["reset_unstable"]) > 0.5 for r in _rows(folder))
 
 
 def _standing(folder: str, framework: str) -> str:
