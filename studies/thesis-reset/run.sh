@@ -223,10 +223,11 @@ evaluate() {
   fi
   for suite in suite paper fresh "${unseen[@]}"; do
     folders=()
-    while read -r framework first; do
+    # the parts' list on fd 3, so that no evaluation can read it from stdin
+    while read -r -u 3 framework first; do
       eval_part "$framework" "$first" 4 "$suite"
       folders+=("$STUDY/eval-parts/$suite/$(part_name "$framework" "$first" 4)")
-    done < <(collected_parts)
+    done 3< <(collected_parts)
     $PY -m mjxgrasp.evaluate.merge "$into/eval-${suite%%-*}" "${folders[@]}" --force
     xz -9e -f "$into/eval-${suite%%-*}/cases.csv"
     if [[ -f $STUDY/eval-parts/$suite/suite.csv ]]; then
