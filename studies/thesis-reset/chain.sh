@@ -33,23 +33,8 @@ commit() {
   }
 }
 
-collected() {
-  PYTHONPATH=. $PY - "$STUDY" "$1" "$2" <<'PYEOF'
-import sys
-from mjxgrasp.train import parts
-held = parts.collected_seeds(sys.argv[1]).get(sys.argv[2], [])
-first = int(sys.argv[3])
-sys.exit(0 if set(range(first, first + 4)) <= set(held) else 1)
-PYEOF
-}
-
-evaluated() {
-  local name suite
-  name=$(printf '%s.seeds-%03d-%03d' "$1" "$2" $(($2 + 3)))
-  for suite in suite paper fresh; do
-    [[ -f $STUDY/eval-parts/$suite/$name/summary.json ]] || return 1
-  done
-}
+collected() { run collected "$1" "$2" 4; }
+evaluated() { run evaluated "$1" "$2" 4; }
 
 # every collected, not yet evaluated part of the range FIRST..FIRST+3
 evaluate_range() {

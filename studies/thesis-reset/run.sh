@@ -21,6 +21,8 @@
 #                                            default; unseen-SEED: the suite drawn from SEED) into
 #                                            studies/thesis-reset/study/eval-parts/SUITE/PART
 #   studies/thesis-reset/run.sh status       which parts are collected
+#   studies/thesis-reset/run.sh collected|evaluated FRAMEWORK FIRST COUNT
+#                                            exit 0 where that part is collected / evaluated
 #   [UNSEEN_SEED=S] studies/thesis-reset/run.sh eval
 #                                            the complete study: every part on the known suites
 #                                            (eval-part), merged into studies/thesis-reset/eval-SUITE;
@@ -115,6 +117,16 @@ sys.exit(0 if set(range(first, first + count)) <= set(held) else 1)
 PYEOF
 }
 
+# whether FRAMEWORK's part FIRST COUNT is evaluated on each SUITE (default: the known three)
+is_evaluated() {
+  local out suite suites=("${@:4}")
+  ((${#suites[@]})) || suites=(suite paper fresh)
+  for suite in "${suites[@]}"; do
+    out=$STUDY/eval-parts/$suite/$(part_name "$1" "$2" "$3")
+    [[ -f $out/summary.json && -f $out/cases.csv.xz ]] || return 1
+  done
+}
+
 # seeds FIRST..FIRST+COUNT-1 of several frameworks (default: the 7), those not yet collected,
 # in one run: one process trains them vmapped together, less time per model than a part each;
 # then collected into $STUDY as a part per framework (the same names as `part`'s)
@@ -160,7 +172,7 @@ eval_part() {
   ((${#suites[@]})) || suites=(suite paper fresh)
   for suite in "${suites[@]}"; do
     out=$STUDY/eval-parts/$suite/$(part_name "$framework" "$first" "$count")
-    [[ -f $out/summary.json && -f $out/cases.csv.xz ]] && continue
+    is_evaluated "$framework" "$first" "$count" "$suite" && continue
     case $suite in
       unseen-*) args="--suite-seed ${suite#unseen-}" ;;
       *) args=$(suite_args "$suite") ;;
@@ -326,6 +338,10 @@ case "${1:-}" in
   eval-part) [ $# -ge 4 ] || { echo "usage: $0 eval-part FRAMEWORK FIRST COUNT [SUITE ...]" >&2; exit 2; }
     eval_part "$2" "$3" "$4" "${@:5}" ;;
   status) $PY -m mjxgrasp.train.parts status "$STUDY" ;;
+  collected) [ $# -eq 4 ] || { echo "usage: $0 collected FRAMEWORK FIRST COUNT" >&2; exit 2; }
+    is_collected "$2" "$3" "$4" ;;
+  evaluated) [ $# -eq 4 ] || { echo "usage: $0 evaluated FRAMEWORK FIRST COUNT" >&2; exit 2; }
+    is_evaluated "$2" "$3" "$4" ;;
   pilot) pilot ;;
   eval-pilot) eval_pilot ;;
   eval) evaluate ;;
