@@ -13,7 +13,14 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from mjxgrasp.analysis import action_ablation, episode_ends, seed_subsets, tables, versus_scripted
+from mjxgrasp.analysis import (
+    action_ablation,
+    episode_ends,
+    seed_subsets,
+    shared_losses,
+    tables,
+    versus_scripted,
+)
 from mjxgrasp.data import default_suite_path
 from mjxgrasp.evaluate import export, report
 from mjxgrasp.evaluate.runner import TABLE_COLUMNS
@@ -372,6 +379,81 @@ def test_versus_scripted_refuses_a_folder_without_cases(tmp_path, capsys):
     with pytest.raises(SystemExit):
         versus_scripted.main([str(tmp_path / "eval-suite"), str(tmp_path / "nothing")])
     assert "no cases.csv" in capsys.readouterr().err
+
+
+def _held_table(held: dict[str, np.ndarray]) -> dict:
+    """A cases table from each framework's (seeds, cases) 0/1 matrix of held trials."""
+    columns: dict[str, list] = {"framework": [], "seed": [], "case_index": [], "held": []}
+    for name, matrix in held.items():
+        for seed, row in enumerate(matrix):
+            columns["framework"] += [name] * len(row)
+            columns["seed"] += [seed] * len(row)
+            columns["case_index"] += list(range(len(row)))
+            columns["held"] += list(row)
+    return {
+        "framework": np.array(columns["framework"]),
+        "seed": np.array(columns["seed"], np.int64),
+        "case_index": np.array(columns["case_index"], np.int64),
+        "sustained_holding": np.array(columns["held"], np.float64),
+    }
+
+
+def test_shared_losses_find_the_cases_every_framework_loses(tmp_path, capsys):
+    ones = np.ones((4, 10))
+    ones[:, 8:] = 0  # cases 8 and 9: no framework holds them
+    eps = ones.copy()
+    eps[2:, 0] = 0  # eps-full loses case 0 in seeds 2-3
+    binary = ones.copy()
+    binary[3, 1:] = 0  # binary-full's seed 3 holds only case 0
+    table = _held_table({"epsdelta-full": ones, "eps-full": eps, "binary-full": binary})
+    cases = table["case_index"]
+    table["reset_unstable"] = (cases == 8).astype(np.float64)  # every reset try knocked it over
+    table["episode_length"] = np.where(cases == 9, 1.0, 27.0)  # ended after step 1
+    _eval_folder(tmp_path / "eval-paper", table)
+    shared_losses.main([str(tmp_path / "eval-paper")])
+    lines = capsys.readouterr().out.splitlines()
+    spread = {line.split(" (")[0].strip(): line for line in lines if "seeds):" in line}
+    assert spread["binary-full"].endswith(
+        "10-20 %: 1, 80-90 %: 3; 3 seeds at or above 50 % hold 80.0 %, "
+        "1 seed below 50 % hold 10.0 %"
+    )
+    assert spread["epsdelta-full"].endswith("80-90 %: 4; 4 seeds at or above 50 % hold 80.0 %")
+    per_case = {
+        "epsdelta-full": ones.mean(0),
+        "eps-full": eps.mean(0),
+        "binary-full": binary.mean(0),
+    }
+    # an independent reference for the correlation: scipy's Pearson r over the 10 cases
+    r = stats.pearsonr(per_case["epsdelta-full"], per_case["eps-full"]).statistic
+    # x's lost trials: 8 on cases 8-9, which eps-full loses in every seed
+    assert (
+        f"  epsdelta-full > eps-full: r = {r:.2f}, 100 % of epsdelta-full's 8 lost trials" in lines
+    )
+    # eps-full loses 10 trials, 8 of them on cases binary-full loses in more than half its seeds
+    r = stats.pearsonr(per_case["eps-full"], per_case["binary-full"]).statistic
+    assert f"  eps-full > binary-full: r = {r:.2f}, 80 % of eps-full's 10 lost trials" in lines
+    # case 8 is a sphere of letter A, case 9 a box of letter B (_eval_folder's types and letters)
+    assert (
+        "Hard cases (no framework holds them in more than 25 % of its seeds): 2 of 10 "
+        "(box B: 1, sphere A: 1)" in lines
+    )
+    assert (
+        "  their trials: 50 % knocked over by every reset try, 50 % ended after step 1 (a finger "
+        "the reset left above the joint limit), 0 % later" in lines
+    )
+    assert "  binary-full: 53 % of its 15 lost trials are on them" in lines
+    assert "  eps-full: 80 % of its 10 lost trials are on them" in lines
+    # every other case is held in at least half the seeds: --hard 0 finds the same two cases
+    full = report.read_cases_csv(report.cases_file(str(tmp_path / "eval-paper")))
+    assert any("2 of 10 (box B" in line for line in shared_losses.shared_losses_report(full, 0.0))
+
+
+def test_shared_losses_refuse_a_share_outside_zero_to_one(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        shared_losses.main([str(tmp_path), "--hard", "1.5"])
+    assert "--hard must be in [0, 1), got 1.5" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="hard must be in"):
+        shared_losses.shared_losses_report(_held_table({"eps-full": np.ones((2, 3))}), -0.1)
 
 
 def test_reset_protocol_report_counts_each_kind_of_reset():

@@ -294,7 +294,8 @@ eval_pilot() {
 # the report's generated blocks in README.md, from the merged evaluations: the summary and the
 # 40-seed tables (analysis.tables), the held force and issue 34's goals (report.py --goals-only),
 # the pilot (report.py --seeds 0-3); then the analyses, into $HERE/analysis/ (each file's first
-# line its command). PARTIAL=1: from runs/thesis-reset/partial (run.sh eval), into a copy of the
+# line its command): seed_subsets, versus_scripted, shared_losses (whether the frameworks lose
+# the same cases) and episode_ends (where the lost trials end, and the cases no policy can hold). PARTIAL=1: from runs/thesis-reset/partial (run.sh eval), into a copy of the
 # README there, to look at the study so far without touching its record.
 report() {
   local from=$HERE doc=$HERE/README.md analysis=$HERE/analysis suite folder
@@ -322,6 +323,14 @@ report() {
       echo "# $PY -m mjxgrasp.analysis.versus_scripted $folder $HERE/baselines/scripted-$suite"
       $PY -m mjxgrasp.analysis.versus_scripted "$folder" "$HERE/baselines/scripted-$suite"
     } > "$analysis/versus-scripted-$suite.txt"
+    {
+      echo "# $PY -m mjxgrasp.analysis.shared_losses $folder"
+      $PY -m mjxgrasp.analysis.shared_losses "$folder"
+    } > "$analysis/shared-losses-$suite.txt"
+    {
+      echo "# $PY -m mjxgrasp.analysis.episode_ends $folder"
+      $PY -m mjxgrasp.analysis.episode_ends "$folder"
+    } > "$analysis/episode-ends-$suite.txt"
   done
   echo "wrote the blocks of $doc and $analysis/"
 }
