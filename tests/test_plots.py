@@ -3,6 +3,8 @@
 import csv
 import math
 import os
+import pathlib
+import shutil
 
 import matplotlib.image as mpimg
 import numpy as np
@@ -255,6 +257,12 @@ def test_figures_plot_the_tables_success_rates(tmp_path):
     assert want.shape == have.shape
     assert np.abs(want - have).mean() < 2e-3 and np.quantile(np.abs(want - have), 0.999) < 0.05
     assert os.path.getsize(palette) < 0.5 * os.path.getsize(full)
+    # an RGBA file already written re-encodes in place to the same palette file
+    shutil.copy(full, tmp_path / "again.png")
+    assert P.write_palette_png(tmp_path / "again.png", tmp_path / "again.png") == str(
+        tmp_path / "again.png"
+    )
+    assert (tmp_path / "again.png").read_bytes() == pathlib.Path(palette).read_bytes()
 
 
 def test_training_curve_figure_draws_the_smoothed_logs(tmp_path):

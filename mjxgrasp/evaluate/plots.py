@@ -134,7 +134,13 @@ def _save(fig: plt.Figure, out: pathlib.Path) -> str:
     finally:
         plt.close(fig)
     buffer.seek(0)
-    with Image.open(buffer) as image:
+    return write_palette_png(buffer, out)
+
+
+def write_palette_png(source, out) -> str:
+    """Re-encode an opaque PNG (a path or a file object) as `_save` writes figures: a
+    256-colour palette PNG at `out` (which may be the source's own path)."""
+    with Image.open(source) as image:
         palette = image.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT)
     palette.save(out, format="PNG", optimize=True)
     return str(out)
