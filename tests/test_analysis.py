@@ -16,6 +16,7 @@ from scipy import stats
 from mjxgrasp.analysis import (
     action_ablation,
     episode_ends,
+    held_grip,
     seed_subsets,
     shared_losses,
     tables,
@@ -334,6 +335,43 @@ def test_action_ablation_reproduces_eval_and_masks_each_part(closing_eval, capsy
     assert success["the policy"] == expected
     assert success["fingers only"] == expected
     assert success["wrist only"] == success["zero action"] != expected
+
+
+def test_held_grip_splits_the_force_of_eval_s_own_episodes(closing_eval, capsys):
+    """The closing model's held sphere ends with its fingers commanded to their limit: every
+    finger that touches is at its effort limit, the force per link sums to eval.py's summed
+    contact force, and a table whose held trials differ is refused."""
+    from mjxgrasp.env import cases as case_lib
+    from mjxgrasp.evaluate import export, runner
+
+    actors, cases_path, out = closing_eval
+    table = report.read_cases_csv(str(out / "cases.csv"))
+    study = export.exported_study_config(actors)
+    config = study.env_config("epsdelta-full")
+    seeds, params = export.load_exported_actors(actors)["epsdelta-full"]
+    cases = case_lib.load_cases(cases_path)
+    figures = held_grip.run_models(config, cases, runner.trained_policy, params, seeds)
+    order = np.argsort(table["case_index"])
+    np.testing.assert_array_equal(figures["held"][0], table["sustained_holding"][order])
+    sphere = 2  # row 0 of the project's suite, the one case it holds
+    assert figures["held"][0, sphere] == 1
+    parts = sum(figures[k][0, sphere] for k in ("palm", "proximal", "distal"))
+    np.testing.assert_allclose(parts, figures["total"][0, sphere], rtol=1e-5)
+    np.testing.assert_allclose(
+        figures["total"][0, sphere], table["contact_force_sum"][order][sphere], rtol=1e-4
+    )
+    assert figures["saturated"][0, sphere] >= 2  # commanded to pi, stopped at the sphere
+    held_grip.main([actors, "--cases", cases_path, "--seeds", "0", "--check", str(out)])
+    lines = capsys.readouterr().out.splitlines()
+    (line,) = [line for line in lines if line.startswith("epsdelta-full sphere:")]
+    assert line.startswith("epsdelta-full sphere: 1 held trials; median force palm ")
+    assert "(100 % of trials 2 or 3)" in line
+    assert "epsdelta-full box: no held trials" in lines
+    assert any(line.startswith("zero action sphere:") for line in lines)
+    flipped = dict(table)
+    flipped["sustained_holding"] = 1.0 - table["sustained_holding"]
+    with pytest.raises(ValueError, match="not the same episodes"):
+        held_grip.check_held(figures, flipped, "epsdelta-full", seeds)
 
 
 def _versus_folders(tmp_path, rng) -> tuple[dict, dict]:

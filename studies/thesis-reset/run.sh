@@ -295,7 +295,8 @@ eval_pilot() {
 # 40-seed tables (analysis.tables), the held force and issue 34's goals (report.py --goals-only),
 # the pilot (report.py --seeds 0-3); then the analyses, into $HERE/analysis/ (each file's first
 # line its command): seed_subsets, versus_scripted, shared_losses (whether the frameworks lose
-# the same cases) and episode_ends (where the lost trials end, and the cases no policy can hold). PARTIAL=1: from runs/thesis-reset/partial (run.sh eval), into a copy of the
+# the same cases), episode_ends (where the lost trials end, and the cases no policy can hold)
+# and held_grip (where the held force comes from: links, finger servos at their limit, wrist). PARTIAL=1: from runs/thesis-reset/partial (run.sh eval), into a copy of the
 # README there, to look at the study so far without touching its record.
 report() {
   local from=$HERE doc=$HERE/README.md analysis=$HERE/analysis suite folder
@@ -332,6 +333,12 @@ report() {
       $PY -m mjxgrasp.analysis.episode_ends "$folder"
     } > "$analysis/episode-ends-$suite.txt"
   done
+  # where the held force comes from, on the thesis's cases (seeds 0-3 of every framework)
+  {
+    echo "# $PY -m mjxgrasp.analysis.held_grip $STUDY/actors --cases $PAPER --seeds 0-3 --check $from/eval-paper"
+    $PY -m mjxgrasp.analysis.held_grip "$STUDY/actors" --cases "$PAPER" --seeds 0-3 \
+      --check "$from/eval-paper"
+  } > "$analysis/held-grip-paper.txt"
   echo "wrote the blocks of $doc and $analysis/"
 }
 
