@@ -6,7 +6,8 @@
 # Per 4-seed range: the frameworks not yet collected, up to 3 at a time and as many as fit before
 # the deadline, in one run (run.sh round-train), then each framework's part evaluated (run.sh
 # eval-part). Progress in runs/thesis-reset/chain/progress; `touch runs/thesis-reset/chain/STOP`
-# stops it after the current step. The times it plans with are measured (README.md, "Timing").
+# stops it after the current step. The times it plans with are measured (README.md, "Timing"),
+# and raised to a step's own time where that was slower.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 DEADLINE=${1:?usage: chain.sh DEADLINE_EPOCH_SECONDS}
@@ -33,22 +34,32 @@ commit() {
   }
 }
 
+# a step slower than planned (a slower machine) raises its planned time for the rest of the run
+slower() {
+  local -n planned=$1
+  (($2 > planned)) && { planned=$2; log "planning with $1 = $2 s from now on"; }
+  return 0
+}
+
 collected() { run collected "$1" "$2" 4; }
 evaluated() { run evaluated "$1" "$2" 4; }
 
 # every collected, not yet evaluated part of the range FIRST..FIRST+3
 evaluate_range() {
-  local first=$1 framework
+  local first=$1 framework start took
   for framework in "${FRAMEWORKS[@]}"; do
     evaluated "$framework" "$first" && continue
     collected "$framework" "$first" || continue
     (($(left) > PER_EVAL)) || { log "deadline: $framework $first not evaluated"; exit 0; }
     stopped
+    start=$(date +%s)
     run eval-part "$framework" "$first" 4 > "$LOGS/eval-$framework-$first.log" 2>&1 || {
       log "eval $framework $first failed ($LOGS/eval-$framework-$first.log)"
       exit 1
     }
-    log "evaluated $framework $first"
+    took=$(($(date +%s) - start))
+    log "evaluated $framework $first in $took s"
+    slower PER_EVAL "$took"
     commit "thesis-reset study: seeds $first-$((first + 3)) of $framework evaluated on the known suites"
   done
 }
@@ -72,7 +83,9 @@ for first in $(seq 0 4 36); do
       log "round $first failed ($LOGS/round-$first.log)"
       exit 1
     }
-    log "round $first trained and collected in $(($(date +%s) - start)) s"
+    took=$(($(date +%s) - start))
+    log "round $first trained and collected in $took s"
+    slower PER_MODEL $(((took - 300) / (k * 4)))
     commit "thesis-reset study: seeds $first-$((first + 3)) of ${todo[*]} collected (run.sh round-train $first 4)"
     evaluate_range "$first"
   done
