@@ -16,11 +16,15 @@
 #                                            per model than a part each), collected as a part per
 #                                            framework, then each evaluated (eval-part);
 #                                            round-train: without the evaluations
+#   studies/thesis-reset/run.sh train-round|collect-round FIRST COUNT FRAMEWORK ...
+#                                            round-train's two halves, for chain.sh's jobs: train
+#                                            those frameworks in one run (resumed), collect it
 #   studies/thesis-reset/run.sh eval-part FRAMEWORK FIRST COUNT [SUITE ...]
 #                                            a collected part on suites (suite paper fresh by
 #                                            default; unseen-SEED: the suite drawn from SEED) into
 #                                            studies/thesis-reset/study/eval-parts/SUITE/PART
 #   studies/thesis-reset/run.sh status       which parts are collected
+#   studies/thesis-reset/run.sh parts        the collected 4-seed parts, "FRAMEWORK FIRST" lines
 #   studies/thesis-reset/run.sh collected|evaluated FRAMEWORK FIRST COUNT
 #                                            exit 0 where that part is collected / evaluated
 #   [UNSEEN_SEED=S] studies/thesis-reset/run.sh eval
@@ -93,10 +97,7 @@ FRAMEWORKS=(epsdelta-full binary-full epsdelta-none epsdelta-normal delta-full e
 
 part() {
   local framework=$1 first=$2 count=$3 part resume=()
-  [[ $first =~ ^[0-9]+$ && $count =~ ^[0-9]+$ && $count -ge 1 && $((first + count)) -le 40 ]] || {
-    echo "part $framework $first $count: FIRST and COUNT must give seeds within 0-39" >&2
-    exit 2
-  }
+  check_range "$first" "$count"
   part=$PARTS/$(part_name "$framework" "$first" "$count")
   # a stopped part goes on from its last checkpoint (train.py refuses --resume without one)
   [ -e "$part/checkpoint.npz" ] && resume=(--resume)
@@ -131,21 +132,46 @@ is_evaluated() {
 # in one run: one process trains them vmapped together, less time per model than a part each;
 # then collected into $STUDY as a part per framework (the same names as `part`'s)
 round_train() {
-  local first=$1 count=$2 frameworks=("${@:3}") todo=() framework run resume=()
-  [[ $first =~ ^[0-9]+$ && $count =~ ^[0-9]+$ && $count -ge 1 && $((first + count)) -le 40 ]] || {
-    echo "round $first $count: FIRST and COUNT must give seeds within 0-39" >&2
-    exit 2
-  }
+  local first=$1 count=$2 frameworks=("${@:3}") todo=() framework
+  check_range "$first" "$count"
   ((${#frameworks[@]})) || frameworks=("${FRAMEWORKS[@]}")
   for framework in "${frameworks[@]}"; do
     is_collected "$framework" "$first" "$count" || todo+=("$framework")
   done
   ((${#todo[@]})) || return 0
-  run=$PARTS/$(IFS=+; echo "${todo[*]}").$(printf 'seeds-%03d-%03d' "$first" $((first + count - 1)))
+  train_round "$first" "$count" "${todo[@]}"
+  collect_round "$first" "$count" "${todo[@]}"
+}
+
+check_range() {
+  [[ $1 =~ ^[0-9]+$ && $2 =~ ^[0-9]+$ && $2 -ge 1 && $(($1 + $2)) -le 40 ]] || {
+    echo "FIRST $1 and COUNT $2 must give seeds within 0-39" >&2
+    exit 2
+  }
+}
+
+# the run folder of a round of these frameworks: FW1+FW2+....seeds-SSS-EEE
+round_dir() {
+  local first=$1 count=$2
+  echo "$PARTS/$(IFS=+; echo "${*:3}").$(printf 'seeds-%03d-%03d' "$first" $((first + count - 1)))"
+}
+
+# train seeds FIRST..FIRST+COUNT-1 of the frameworks in one run (resumed if it has a checkpoint)
+train_round() {
+  local first=$1 count=$2 run resume=()
+  check_range "$first" "$count"
+  (($# > 2)) || { echo "train-round: name the frameworks" >&2; exit 2; }
+  run=$(round_dir "$@")
   [ -e "$run/checkpoint.npz" ] && resume=(--resume)
-  $PY train.py --config configs/study.toml --frameworks "$(IFS=,; echo "${todo[*]}")" \
+  $PY train.py --config configs/study.toml --frameworks "$(IFS=,; echo "${*:3}")" \
     --first-seed "$first" --seeds "$count" --physics "$PHYSICS" --out "$run" "${resume[@]}"
-  $PY -m mjxgrasp.train.parts collect "$run" "$STUDY"
+}
+
+# collect a trained round into $STUDY as a part per framework
+collect_round() {
+  check_range "$1" "$2"
+  (($# > 2)) || { echo "collect-round: name the frameworks" >&2; exit 2; }
+  $PY -m mjxgrasp.train.parts collect "$(round_dir "$@")" "$STUDY"
 }
 
 round() {
@@ -353,6 +379,11 @@ case "${1:-}" in
     round_train "${@:2}" ;;
   eval-part) [ $# -ge 4 ] || { echo "usage: $0 eval-part FRAMEWORK FIRST COUNT [SUITE ...]" >&2; exit 2; }
     eval_part "$2" "$3" "$4" "${@:5}" ;;
+  train-round) [ $# -ge 4 ] || { echo "usage: $0 train-round FIRST COUNT FRAMEWORK ..." >&2; exit 2; }
+    train_round "${@:2}" ;;
+  collect-round) [ $# -ge 4 ] || { echo "usage: $0 collect-round FIRST COUNT FRAMEWORK ..." >&2; exit 2; }
+    collect_round "${@:2}" ;;
+  parts) collected_parts ;;
   status) $PY -m mjxgrasp.train.parts status "$STUDY" ;;
   collected) [ $# -eq 4 ] || { echo "usage: $0 collected FRAMEWORK FIRST COUNT" >&2; exit 2; }
     is_collected "$2" "$3" "$4" ;;
@@ -362,5 +393,5 @@ case "${1:-}" in
   eval-pilot) eval_pilot ;;
   eval) evaluate ;;
   report) report ;;
-  *) echo "usage: $0 baselines [SUITE ...]|tables|close-time|part FRAMEWORK FIRST COUNT|round FIRST COUNT [FRAMEWORK ...]|round-train FIRST COUNT [FRAMEWORK ...]|eval-part FRAMEWORK FIRST COUNT [SUITE ...]|status|pilot|eval-pilot|eval|report" >&2; exit 2 ;;
+  *) echo "usage: $0 baselines [SUITE ...]|tables|close-time|part FRAMEWORK FIRST COUNT|round FIRST COUNT [FRAMEWORK ...]|round-train FIRST COUNT [FRAMEWORK ...]|train-round FIRST COUNT FRAMEWORK ...|collect-round FIRST COUNT FRAMEWORK ...|parts|eval-part FRAMEWORK FIRST COUNT [SUITE ...]|status|pilot|eval-pilot|eval|report" >&2; exit 2 ;;
 esac
