@@ -76,13 +76,20 @@ train_job() {
   ) 9> "$LOCK"
 }
 
-eval_job() {
-  local framework=$1 first=$2 suite files=()
-  run eval-part "$framework" "$first" 4 > "$LOGS/eval-$framework-$first.log" 2>&1 || return 1
+# what a part's evaluation writes into $STUDY
+eval_files() {
+  local suite
   for suite in suite paper fresh; do
-    files+=("$STUDY/eval-parts/$suite/$framework.$(range_name "$first")")
-    [[ -f $STUDY/eval-parts/$suite/suite.csv ]] && files+=("$STUDY/eval-parts/$suite/suite.csv")
+    echo "$STUDY/eval-parts/$suite/$1.$(range_name "$2")"
+    [[ -f $STUDY/eval-parts/$suite/suite.csv ]] && echo "$STUDY/eval-parts/$suite/suite.csv"
   done
+  return 0
+}
+
+eval_job() {
+  local framework=$1 first=$2 files=()
+  run eval-part "$framework" "$first" 4 > "$LOGS/eval-$framework-$first.log" 2>&1 || return 1
+  mapfile -t files < <(eval_files "$framework" "$first")
   (
     flock 9
     commit "thesis-reset study: seeds $first-$((first + 3)) of $framework evaluated on the known suites" \
@@ -142,6 +149,25 @@ next_job() {
   return 1
 }
 
+# a collection or an evaluation that landed after its chain ended (a session's end) is committed
+# first: the complete ones only (a part is collected once its record is written, evaluated once
+# every suite's summary and cases are)
+recover() {
+  local parts framework first files=()
+  [[ -n $(git status --porcelain -- "$STUDY") ]] || return 0
+  parts=$(run parts) || return 1
+  while read -r framework first; do
+    [[ -n $framework ]] || continue
+    mapfile -t -O "${#files[@]}" files < <(part_files "$framework" "$first")
+    run evaluated "$framework" "$first" 4 &&
+      mapfile -t -O "${#files[@]}" files < <(eval_files "$framework" "$first")
+  done <<< "$parts"
+  ((${#files[@]})) || return 0
+  commit "thesis-reset study: collections and evaluations an ended chain left uncommitted" \
+    "${files[@]}" && log "committed what an ended chain left uncommitted"
+}
+
+recover || { log "could not commit what an ended chain left uncommitted"; exit 1; }
 failed=0
 while :; do
   while ((${#jobs[@]} < SLOTS && !failed)) && [[ ! -e $LOGS/STOP ]] && next_job; do :; done
