@@ -322,8 +322,9 @@ eval_pilot() {
 # the pilot (report.py --seeds 0-3); then the analyses, into $HERE/analysis/ (each file's first
 # line its command): seed_subsets, versus_scripted, shared_losses (whether the frameworks lose
 # the same cases), episode_ends (where the lost trials end, and the cases no policy can hold)
-# and held_grip (where the held force comes from: links, finger servos at their limit, wrist). PARTIAL=1: from runs/thesis-reset/partial (run.sh eval), into a copy of the
-# README there, to look at the study so far without touching its record.
+# and held_grip (where the held force comes from: links, finger servos at their limit, wrist).
+# PARTIAL=1: from runs/thesis-reset/partial (run.sh eval), into a copy of the README there, to
+# look at the study so far without touching its record.
 report() {
   local from=$HERE doc=$HERE/README.md analysis=$HERE/analysis suite folder
   if [[ ${PARTIAL:-} == 1 ]]; then
