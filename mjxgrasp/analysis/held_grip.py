@@ -60,25 +60,23 @@ def run_models(config: EnvConfig, cases, policy, actors, seeds) -> dict[str, np.
     batch = case_lib.to_jax(cases)
 
     @jax.jit
-    def run(actor_chunk, seed_chunk):
+    def run(actors, seeds):
+        # the start states once, shared by every model (as eval.py's evaluator does)
         start = runner.start_states(env, batch, runner.eval_key())
         _, key_policy = runner.split_eval_key(runner.eval_key())
 
-        def one(actor, seed):
-            key = runner.model_key(key_policy, seed)
-            final, _ = runner.rollout(env, policy, actor, key, start)
+        def one(args):
+            actor, seed = args
+            final, _ = runner.rollout(env, policy, actor, runner.model_key(key_policy, seed), start)
             return grip_figures(final, config)
 
-        return jax.vmap(one)(actor_chunk, seed_chunk)
+        # vmapped chunks of MODELS_PER_PASS models, one after another (bounded memory)
+        return jax.lax.map(one, (actors, seeds), batch_size=MODELS_PER_PASS)
 
-    seeds = np.asarray(seeds, np.uint32)
+    seeds = jnp.asarray(np.asarray(seeds, np.uint32))
     if actors is None:
         actors = jnp.zeros((len(seeds),))
-    out = []
-    for i in range(0, len(seeds), MODELS_PER_PASS):
-        chunk = jax.tree.map(lambda x, i=i: x[i : i + MODELS_PER_PASS], actors)
-        out.append(jax.device_get(run(chunk, jnp.asarray(seeds[i : i + MODELS_PER_PASS]))))
-    return {k: np.concatenate([o[k] for o in out]) for k in out[0]}
+    return jax.device_get(run(actors, seeds))
 
 
 def check_held(figures, table, framework: str, seeds) -> None:

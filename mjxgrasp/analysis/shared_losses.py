@@ -26,16 +26,14 @@ from mjxgrasp.evaluate import report, thesis
 from mjxgrasp.evaluate.stats import frameworks_in, seed_rates
 
 
-def case_rates(table: dict[str, np.ndarray], framework: str) -> tuple[np.ndarray, np.ndarray]:
-    """(case indices, success of each case over the framework's seeds), cases sorted."""
+def case_counts(
+    table: dict[str, np.ndarray], framework: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(case indices sorted, trials held per case, trials per case) of the framework's seeds."""
     mine = table["framework"] == framework
-    cases = table["case_index"][mine].astype(np.int64)
-    held = table["sustained_holding"][mine].astype(np.float64)
-    index = np.unique(cases)
-    position = np.searchsorted(index, cases)
-    total = np.bincount(position, weights=held, minlength=len(index))
-    count = np.bincount(position, minlength=len(index))
-    return index, total / count
+    index, position = np.unique(table["case_index"][mine].astype(np.int64), return_inverse=True)
+    held = np.bincount(position, weights=table["sustained_holding"][mine], minlength=len(index))
+    return index, held, np.bincount(position, minlength=len(index)).astype(np.float64)
 
 
 def seed_spread(per_seed: np.ndarray) -> str:
@@ -64,16 +62,9 @@ def shared_losses_report(table: dict[str, np.ndarray], hard: float) -> list[str]
         seeds, per_seed = seed_rates(table["sustained_holding"][mine], table["seed"][mine])
         lines.append(f"  {framework} ({len(seeds)} seeds): {seed_spread(per_seed)}")
 
-    rates = {f: case_rates(table, f) for f in frameworks}
-    lost_on = {}  # framework -> (case indices, lost trials per case)
-    for framework in frameworks:
-        mine = table["framework"] == framework
-        cases = table["case_index"][mine].astype(np.int64)
-        lost = 1.0 - table["sustained_holding"][mine].astype(np.float64)
-        index = rates[framework][0]
-        lost_on[framework] = np.bincount(
-            np.searchsorted(index, cases), weights=lost, minlength=len(index)
-        )
+    counts = {f: case_counts(table, f) for f in frameworks}
+    rates = {f: (index, held / trials) for f, (index, held, trials) in counts.items()}
+    lost_on = {f: trials - held for f, (_, held, trials) in counts.items()}  # lost trials per case
 
     lines.append(
         "Thesis orderings x > y: correlation over cases of per-case success; share of x's lost "
@@ -93,23 +84,20 @@ def shared_losses_report(table: dict[str, np.ndarray], hard: float) -> list[str]
             f"{int(lost_x.sum())} lost trials"
         )
 
-    index = np.unique(table["case_index"]).astype(np.int64)
+    index, first = np.unique(table["case_index"].astype(np.int64), return_index=True)
     best = np.zeros(len(index))
-    for framework in frameworks:
-        cx, rx = rates[framework]
-        best[np.searchsorted(index, cx)] = np.maximum(best[np.searchsorted(index, cx)], rx)
+    for cx, rx in rates.values():
+        where = np.searchsorted(index, cx)
+        best[where] = np.maximum(best[where], rx)
     hard_cases = index[best <= hard]
-    first = {int(c): i for i, c in reversed(list(enumerate(table["case_index"].astype(np.int64))))}
-    rows = [first[int(c)] for c in hard_cases]
+    rows = first[best <= hard]  # each hard case's first row: its object type and letter
     kinds = [
         f"{t} {letter}: {n}"
         for t in dict.fromkeys(table["object_type"])
         for letter in CASE_LETTERS
         if (
-            n := sum(
-                1
-                for r in rows
-                if table["object_type"][r] == t and table["case_letter"][r] == letter
+            n := int(
+                np.sum((table["object_type"][rows] == t) & (table["case_letter"][rows] == letter))
             )
         )
     ]
